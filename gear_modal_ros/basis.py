@@ -1,0 +1,281 @@
+"""Basis eigenvalues and eigenvectors: one representative per family (paper Section 2.3).
+
+Each Hill eigenvalue belongs to a family ``lambda_j + i k Omega`` whose eigenvectors are the same
+vector shifted by k blocks. The basis eigenvalue is the centred member: the one whose stationary
+block r_0 carries the mode. Modes are labelled by the time-invariant (n = 0) modes, numbered as in
+Table 2: rigid-body pair first, then each elastic pair by frequency, positive frequency first.
+
+Selection (why not "smallest |Im|" or "harmonic centroid"): near a coincidence such as
+w3 + 2 Omega = w5 two families veer and those rules jump to the wrong member. Here each label j
+scores every eigenpair by the content of reference mode j in its k = 0 block,
+
+    S_ij = |phi_j^H r_(i,0)|^2 / ||r_i||^2       (phi_j: left time-invariant mode, phi^H psi = 1),
+
+adds a small penalty for distance from the predicted eigenvalue (Taylor prediction, Eq. 20), and
+solves a one-to-one assignment (no two labels on one eigenpair, no two labels on one family).
+The rigid-body pair is not solved for: it is split off exactly (see :mod:`system`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .hill import HillSpectrum, harmonic_indices, solve_dense
+from .nf import normalization_factors
+from .system import ElasticReduction
+
+
+@dataclass
+class ModeReferences:
+    """Time-invariant elastic modes (A_0 of the elastic system), in label order.
+
+    eigenvalues : (s,) complex; right : (s, s) unit columns psi_j; left : (s, s) columns phi_j
+    with phi_j^H psi_j = 1.
+    """
+
+    eigenvalues: np.ndarray
+    right: np.ndarray
+    left: np.ndarray
+
+    @classmethod
+    def of(cls, reduction: ElasticReduction) -> 'ModeReferences':
+        a0 = reduction.state_harmonics(0)[0]
+        w, vr = np.linalg.eig(a0)
+        # label order: by |Im| (then |lambda|), positive frequency first of each pair
+        order = np.lexsort((-np.sign(w.imag), np.round(np.abs(w), 9), np.round(np.abs(w.imag), 9)))
+        w, vr = w[order], vr[:, order]
+        vr = vr / np.linalg.norm(vr, axis=0)
+        vl = np.linalg.inv(vr).conj().T          # phi_j^H psi_k = delta_jk
+        return cls(w, vr, vl)
+
+
+def content_scores(spectrum: HillSpectrum, refs: ModeReferences) -> np.ndarray:
+    """S (labels, eigenpairs): share of reference mode j in the k = 0 block of eigenpair i."""
+    n = spectrum.n
+    v = spectrum.right
+    block0 = v[:, n, :]                                        # (P, s)
+    energy = np.einsum('pks,pks->p', v.conj(), v).real
+    a = refs.left.conj().T @ block0.T                           # (labels, P)
+    return np.abs(a) ** 2 / energy[None, :]
+
+
+def _same_family(spectrum: HillSpectrum, i: int, j: int, tol: float) -> bool:
+    """Are eigenpairs i and j members of one family (shifted copies of each other)?"""
+    om, n = spectrum.omega_rad_s, spectrum.n
+    d = spectrum.eigenvalues[j] - spectrum.eigenvalues[i]
+    m = int(np.rint(d.imag / om))
+    if m == 0 or abs(d - 1j * m * om) > tol * max(om, abs(spectrum.eigenvalues[i])):
+        return False
+    # member with shift m: r'_k = r_(k+m)
+    a, b = spectrum.right[i], spectrum.right[j]
+    lo, hi = max(-n, -n - m), min(n, n - m)
+    if lo > hi:
+        return False
+    ka = np.arange(lo + m, hi + m + 1) + n
+    kb = np.arange(lo, hi + 1) + n
+    ov = abs(np.vdot(a[ka].ravel(), b[kb].ravel()))
+    return ov > 0.5 * np.linalg.norm(a) * np.linalg.norm(b)
+
+
+def select_basis(spectrum: HillSpectrum, refs: ModeReferences, predicted=None,
+                 anchor_weight: float = 0.5, prediction_weight: float = 1e-3,
+                 scores: np.ndarray | None = None) -> np.ndarray:
+    """Indices into ``spectrum`` of the basis member of each labelled elastic mode.
+
+    Cost of giving label j the eigenpair i (minimised by a one-to-one assignment):
+
+        -S_ij + anchor_weight * |lambda_i - lambda_j^0| / Omega
+              + prediction_weight * |lambda_i - lambda_j^pred| / Omega
+
+    lambda_j^0 is the time-invariant eigenvalue: the basis member is the one continuously
+    connected to it as the stiffness variation is switched on (family members lie Omega apart,
+    the fundamental frequencies move by far less, Fig. 10). The Taylor prediction only breaks
+    ties, so the result is a function of Omega alone: sweeps in either direction agree.
+    """
+    S = content_scores(spectrum, refs) if scores is None else scores
+    om = max(spectrum.omega_rad_s, 1e-12)
+    lam = spectrum.eigenvalues[None, :]
+    cost = -S + anchor_weight * np.abs(lam - refs.eigenvalues[:, None]) / om
+    if predicted is not None:
+        cost = cost + prediction_weight * np.abs(lam - np.asarray(predicted)[:, None]) / om
+    for _ in range(S.shape[0] + 1):
+        rows, cols = linear_sum_assignment(cost)
+        sel = cols[np.argsort(rows)]
+        clash = None
+        for a in range(len(sel)):
+            for b in range(a + 1, len(sel)):
+                if _same_family(spectrum, sel[a], sel[b], 1e-7):
+                    clash = (a, b)
+                    break
+            if clash:
+                break
+        if clash is None:
+            return sel
+        a, b = clash
+        # the label with the weaker claim gives up that family member
+        worse = a if S[a, sel[a]] < S[b, sel[b]] else b
+        cost[worse, sel[worse]] = 1e6
+    return sel
+
+
+@dataclass
+class BasisSolution:
+    """The 2N basis eigenvalues and periodic eigenvectors at one mesh frequency.
+
+    eigenvalues : (2N,) complex 1/s, in label order (rigid pair first, then elastic pairs).
+    layers : (2n+1, 2N, 2N) complex, R_k = [r_(1,k) ... r_(2N,k)] in full-DOF state coordinates
+        (Section 2.2); each elastic column normalised to ||r_(j,0)|| = 1, the largest displacement
+        entry of r_(j,0) real positive. Rigid pair: r_1 = [phi; 0], r_2 = [0; phi] (a Jordan
+        chain, A r_2 = r_1), k = 0 only.
+    derivative : (2N,) d lambda / d Omega (exact, Section 2.3 improved).
+    jordan : list of (a, b): rigid chains with r_b the generalised vector of r_a.
+    """
+
+    omega_rad_s: float
+    n: int
+    eigenvalues: np.ndarray
+    layers: np.ndarray
+    derivative: np.ndarray
+    n_dof: int
+    jordan: list
+    reference_hz: np.ndarray
+    spectrum_index: np.ndarray | None = None
+    scores: np.ndarray | None = None
+    _left: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def n_modes(self) -> int:
+        return self.eigenvalues.size
+
+    @property
+    def harmonics(self) -> np.ndarray:
+        return harmonic_indices(self.n)
+
+    @property
+    def mode_numbers(self) -> np.ndarray:
+        return np.arange(1, self.n_modes + 1)
+
+    @property
+    def rigid_modes(self) -> np.ndarray:
+        return np.array([i for ab in self.jordan for i in ab], dtype=int)
+
+    @property
+    def elastic_modes(self) -> np.ndarray:
+        return np.setdiff1d(np.arange(self.n_modes), self.rigid_modes)
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        """Damped frequency Im(lambda) / 2 pi (signed: the conjugate partner is negative)."""
+        return self.eigenvalues.imag / (2 * np.pi)
+
+    @property
+    def natural_frequencies_hz(self) -> np.ndarray:
+        """|lambda| / 2 pi, the undamped natural frequency for proportional damping."""
+        return np.abs(self.eigenvalues) / (2 * np.pi)
+
+    @property
+    def damping_ratios(self) -> np.ndarray:
+        with np.errstate(invalid='ignore', divide='ignore'):
+            z = -self.eigenvalues.real / np.abs(self.eigenvalues)
+        z[self.rigid_modes] = np.nan
+        return z
+
+    @property
+    def period_s(self) -> float:
+        return 2 * np.pi / self.omega_rad_s
+
+    @property
+    def multipliers(self) -> np.ndarray:
+        """Floquet multipliers exp(lambda T)."""
+        return np.exp(self.eigenvalues * self.period_s)
+
+    @property
+    def nf(self) -> np.ndarray:
+        """Normalization factors NF_(j,k) (Eq. 23), shape (2N, 2n+1)."""
+        return normalization_factors(self.layers)
+
+    def label(self, j: int) -> str:
+        """Human label of mode index j (0-based), e.g. 'mode 3 (399 Hz)'."""
+        return f'mode {j + 1} ({abs(self.reference_hz[j]):.0f} Hz)'
+
+    # ---- periodic eigenvectors in time (Eq. 7, 11-14)
+    def phase_factors(self, t_s) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        return np.exp(1j * self.omega_rad_s * np.multiply.outer(t, self.harmonics))
+
+    def mode_matrix(self, t_s) -> np.ndarray:
+        """R(t) = sum_k R_k e^{i k Omega t} (Eq. 7, 11), shape (T, 2N, 2N)."""
+        return np.einsum('tk,kij->tij', self.phase_factors(t_s), self.layers)
+
+    def mode_shapes(self, theta_rad) -> np.ndarray:
+        """Displacement part of r_j over mesh position theta = Omega t (Fig. 7): (T, N, 2N)."""
+        t = np.asarray(theta_rad, dtype=float) / self.omega_rad_s
+        return self.mode_matrix(t)[:, :self.n_dof, :]
+
+    @property
+    def left_layers(self) -> np.ndarray:
+        """L_l, l = -n..n, from the truncated block-Toeplitz system sum_l R_(r-l) L_l = delta_r0 I
+        (Eq. 13-14). Shape (2n+1, 2N, 2N)."""
+        if self._left is None:
+            n, m = self.n, self.n_modes
+            kk = harmonic_indices(n)
+            d = kk[:, None] - kk[None, :]
+            ok = np.abs(d) <= n
+            blocks = np.where(ok[:, :, None, None], self.layers[np.clip(d + n, 0, 2 * n)], 0)
+            big = blocks.transpose(0, 2, 1, 3).reshape((2 * n + 1) * m, (2 * n + 1) * m)
+            rhs = np.zeros(((2 * n + 1) * m, m), dtype=complex)
+            rhs[n * m:(n + 1) * m] = np.eye(m)
+            self._left = np.linalg.solve(big, rhs).reshape(2 * n + 1, m, m)
+        return self._left
+
+    def left_matrix(self, t_s) -> np.ndarray:
+        """L(t) = sum_l L_l e^{i l Omega t} (Eq. 12), shape (T, 2N, 2N)."""
+        return np.einsum('tk,kij->tij', self.phase_factors(t_s), self.left_layers)
+
+
+def basis_from_spectrum(spectrum: HillSpectrum, reduction: ElasticReduction,
+                        refs: ModeReferences, sel: np.ndarray,
+                        scores: np.ndarray | None = None) -> BasisSolution:
+    """Assemble the full-DOF :class:`BasisSolution` from selected elastic eigenpairs."""
+    n, om = spectrum.n, spectrum.omega_rad_s
+    ndof, p = reduction.system.ndof, reduction.n_rigid
+    ne = reduction.n_elastic
+    vec = spectrum.right[sel]                                   # (s, 2n+1, 2Ne)
+    b0 = vec[:, n, :]
+    # normalise ||r_0|| = 1 and make the largest displacement entry of r_0 real positive
+    disp = b0[:, :ne]
+    piv = disp[np.arange(len(sel)), np.argmax(np.abs(disp), axis=1)]
+    scale = (np.abs(piv) / piv) / np.linalg.norm(b0, axis=1)
+    vec = vec * scale[:, None, None]
+    full = reduction.to_full_state(vec)                         # (s, 2n+1, 2N)
+    nm = 2 * ndof
+    layers = np.zeros((2 * n + 1, nm, nm), dtype=complex)
+    jordan = []
+    for r in range(p):
+        phi = reduction.rigid[:, r] / np.linalg.norm(reduction.rigid[:, r])
+        phi = phi * np.sign(phi[np.argmax(np.abs(phi))])
+        layers[n, :ndof, 2 * r] = phi
+        layers[n, ndof:, 2 * r + 1] = phi
+        jordan.append((2 * r, 2 * r + 1))
+    layers[:, :, 2 * p:] = full.transpose(1, 2, 0)
+    lam = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.eigenvalues[sel]])
+    if spectrum.left is not None:
+        dl = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.derivative(sel)])
+    else:
+        dl = np.full(2 * p + len(sel), np.nan + 0j)
+    ref_hz = np.concatenate([np.zeros(2 * p), refs.eigenvalues.imag / (2 * np.pi)])
+    return BasisSolution(om, n, lam, layers, dl, ndof, jordan, ref_hz, np.asarray(sel), scores)
+
+
+def solve_basis(reduction: ElasticReduction, n: int, omega_rad_s: float,
+                refs: ModeReferences | None = None, predicted=None,
+                state_harmonics: np.ndarray | None = None) -> BasisSolution:
+    """Dense Hill solve at one Omega and basis selection (no history)."""
+    refs = ModeReferences.of(reduction) if refs is None else refs
+    ah = reduction.state_harmonics(2 * n) if state_harmonics is None else state_harmonics
+    spec = solve_dense(ah, n, omega_rad_s, left=True)
+    scores = content_scores(spec, refs)
+    sel = select_basis(spec, refs, predicted, scores=scores)
+    return basis_from_spectrum(spec, reduction, refs, sel, scores[np.arange(len(sel)), sel])

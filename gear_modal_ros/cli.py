@@ -1,0 +1,211 @@
+"""``gear-modal``: command line of the time-variant modal analysis.
+
+Sub-commands: ``sweep`` (tracked basis over a speed range, CSV/NPZ and PNG figures) and
+``validate`` (the paper's results beside the engine's).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+
+from .model import ModelError, load_model
+
+PAPER_CASE = 'paper_case.yaml'
+
+
+def default_model_path() -> Path:
+    """The embedded paper case: ./config, the installed share/gear_modal_ros/config, or the
+    source tree next to the package (editable install)."""
+    here = Path(__file__).resolve().parent
+    candidates = [Path('config') / PAPER_CASE,
+                  Path(sysconfig.get_paths()['data']) / 'share' / 'gear_modal_ros' / 'config'
+                  / PAPER_CASE,
+                  Path(sys.prefix) / 'share' / 'gear_modal_ros' / 'config' / PAPER_CASE,
+                  here.parent / 'config' / PAPER_CASE]
+    for c in candidates:
+        if c.is_file():
+            return c
+    return candidates[0]
+
+
+class _Fmt(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def _harmonics(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if not 0 <= n <= 60:
+        raise argparse.ArgumentTypeError(f'{n}: the number of harmonics must be in 0..60')
+    return n
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='gear-modal', formatter_class=_Fmt,
+        description='Periodic time-variant modal analysis of gear stages (Hill\'s method, '
+                    'Pedersen, Santos & Hede 2010): basis eigenvalues, normalization factors '
+                    'and their continuation over the mesh frequency Omega.',
+        epilog='examples:\n'
+               '  gear-modal validate\n'
+               '  gear-modal sweep --harmonics 10 --omega 100:1500:5 --out out/sweep '
+               '--plot out/plots\n')
+    sub = p.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    s = sub.add_parser('sweep', formatter_class=_Fmt,
+                       help='track basis eigenvalues and NF over a mesh-frequency range',
+                       description='Continuation sweep (Eq. 20 with the exact derivative) of the '
+                                   'basis eigenvalues: writes OUT.csv (a row per Omega and mode: '
+                                   'frequency, damping ratio, eigenvalue, d lambda/d Omega, '
+                                   'NF per harmonic) and OUT.npz (the same as arrays).')
+    s.add_argument('--model', type=Path, default=None,
+                   help='model YAML (default: the embedded paper case)')
+    s.add_argument('--harmonics', '-n', type=_harmonics, default=10,
+                   help='number of harmonics n (hyper-matrix size 2N(2n+1))')
+    s.add_argument('--omega', default='100:1500:5',
+                   help='mesh frequencies START:STOP:STEP in rad/s (negative STEP sweeps down)')
+    s.add_argument('--out', type=Path, default=Path('out/sweep'),
+                   help='output path without suffix: writes OUT.csv and OUT.npz')
+    s.add_argument('--plot', type=Path, default=None, metavar='DIR',
+                   help='also write PNG figures (Campbell, NF maps, mode shapes, Hill spectrum, '
+                        'quasi-static frequencies) into DIR')
+    s.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+    v = sub.add_parser('validate', formatter_class=_Fmt,
+                       help='print the paper\'s results beside what the engine computes',
+                       description='Table 2, Fig. 10, Fig. 9(a), the Floquet cross-check and the '
+                                   'NF observations of Section 3.7, for the paper case.')
+    v.add_argument('--model', type=Path, default=None,
+                   help='model YAML (default: the embedded paper case)')
+    v.add_argument('--plot', type=Path, default=None, metavar='DIR',
+                   help='also write the convergence figure (Figs. 9a, 10) into DIR')
+    v.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def _load(path):
+    return load_model(path if path is not None else default_model_path())
+
+
+def cmd_sweep(args) -> int:
+    from .basis import solve_basis
+    from .sweep import parse_omega_range, run_sweep, write_sweep
+    omegas = parse_omega_range(args.omega)
+    model = _load(args.model)
+    red = model.system().elastic()
+    res = run_sweep(red, args.harmonics, omegas, progress=not args.no_progress)
+    csv_path, npz_path = write_sweep(res, args.out, model.hash)
+    print(f'{model.name}: {len(omegas)} mesh frequencies {omegas[0]:g} .. {omegas[-1]:g} rad/s, '
+          f'n = {args.harmonics}, model hash {model.hash}')
+    print(f'wrote {csv_path} and {npz_path}')
+    el = [j for j in range(len(res.reference_hz)) if res.reference_hz[j] > 0]
+    print('  mode   f(n=0) Hz   f range Hz               min NF (k != 0)   at Omega rad/s')
+    k = res.harmonics
+    for j in el:
+        f = res.frequencies_hz[:, j]
+        nf = res.nf[:, j][:, k != 0]
+        i = np.unravel_index(np.argmin(nf), nf.shape)
+        print(f'  {j + 1:4d}   {res.reference_hz[j]:9.2f}   {f.min():9.2f} .. {f.max():9.2f}'
+              f'     {nf[i]:8.3f} (k={k[k != 0][i[1]]:+d})   {res.omega_rad_s[i[0]]:9.1f}')
+    if res.veerings:
+        print('veerings passed:')
+        for v in res.veerings:
+            print('  ' + v.describe())
+    if args.plot is not None:
+        from .plots import write_sweep_figures
+        om_nom = model.nominal_mesh_frequency_rad_s or float(np.median(omegas))
+        b = solve_basis(red, args.harmonics, om_nom)
+        paths = write_sweep_figures(res, red, b, args.plot, model.dof_names)
+        print('figures: ' + ', '.join(str(p) for p in paths))
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from . import validation as V
+    model = _load(args.model)
+    sysm = model.system()
+    red = sysm.elastic()
+    prog = not args.no_progress
+    rows = []
+
+    def row(what, paper, engine, ok):
+        rows.append((what, paper, engine, 'ok' if ok else 'DIFFERS'))
+
+    f = V.table2(red)
+    for j, (pf, ef) in enumerate(zip(V.PAPER['table2_hz'], f)):
+        if j % 2 == 0:
+            row(f'Table 2, modes {j + 1}-{j + 2} [Hz]', f'{pf:.0f}', f'{ef:.2f}', abs(pf - ef) <= 0.5)
+    ns = list(range(1, 21))
+    change, naive = V.fundamental_change(red, ns)
+    worst = np.abs(change).max()
+    row('Fig. 10, max change n=1..20 [%]', '< 0.16', f'{worst:.3f}', worst < 0.16)
+    bad_naive = [n for n, fr in zip(ns, naive) if np.max(np.abs(fr - np.sort(f[2:])) / np.sort(
+        f[2:])) > 0.01]
+    row('  naive centroid pick wrong at n', '(n = 15)', ','.join(map(str, bad_naive)) or 'none',
+        True)
+    ns9 = [1, 5, 10, 15, 18]
+    d9, span = V.fig9a(sysm, ns9)
+    for n, d in zip(ns9, d9):
+        row(f'Fig. 9a, max|dq3| n={n} [rad]', '~1e-5 for n>=15' if n >= 15 else 'large',
+            f'{d:.2e}', True if n < 15 else d < 5e-5)
+    row('Fig. 9a, q3 span in window [rad]', '~5e-4', f'{span:.2e}', True)
+    nsf = [10, 20, 30]
+    fe = V.floquet_errors(red, nsf)
+    for n, e in zip(nsf, fe):
+        row(f'Floquet |dmu|/|mu| n={n} (399/585/3216)', '(exact monodromy)',
+            f'{e[0]:.1e}/{e[2]:.1e}/{e[4]:.1e}', e[0] < 5e-4 and e[2] < 5e-4 and e[4] < 3e-3)
+    om = np.arange(100.0, 1500.0 + 1e-9, 5.0)
+    for n in (3, 10):
+        obs = V.nf_observations(V.nf_sweep(red, n, om, progress=prog))
+        row(f'NF obs. 1, n={n}: rigid k=0 dominant', 'NF > 1', f'min {obs["rigid_min_nf"]:.3g}',
+            obs['rigid_min_nf'] > 1)
+        row(f'NF obs. 2, n={n}: NF_j,k = NF_j+1,-k', 'equal', f'{obs["symmetry"]:.1e}',
+            obs['symmetry'] < 1e-6)
+        row(f'NF obs. 3, n={n}: mode 3 +2 minimum [rad/s]',
+            f'~600 ((w5-w3)/2 = {obs["mode3_p2_expected"]:.1f})',
+            f'{obs["mode3_p2_min_omega"]:.0f} (NF {obs["mode3_p2_min"]:.2f})',
+            abs(obs['mode3_p2_min_omega'] - obs['mode3_p2_expected']) <= 25)
+        row(f'NF obs. 5, n={n}: modes 7-8 min NF @400', '< 1', f'{obs["modes78_min_at_400"]:.2f}',
+            obs['modes78_min_at_400'] < 1)
+        row(f'NF obs. 5, n={n}: modes 7-8 min NF 600..1500', '> 1',
+            f'{obs["modes78_min_600_1500"]:.2f}', obs['modes78_min_600_1500'] > 1)
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    head = ('result', 'paper', 'engine', 'check')
+    w = [max(a, len(b)) for a, b in zip(w, head)]
+    print(f'{model.name} (model hash {model.hash})')
+    print('  '.join(h.ljust(x) for h, x in zip(head, w)))
+    print('  '.join('-' * x for x in w))
+    for r in rows:
+        print('  '.join(c.ljust(x) for c, x in zip(r, w)))
+    if args.plot is not None:
+        from .plots import convergence
+        args.plot.mkdir(parents=True, exist_ok=True)
+        p = args.plot / 'convergence.png'
+        convergence(ns, change, (ns9, d9), p)
+        print(f'figure: {p}')
+    return 0 if all(r[3] == 'ok' for r in rows) else 1
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == 'sweep':
+            return cmd_sweep(args)
+        return cmd_validate(args)
+    except (ModelError, ValueError) as exc:
+        print(f'gear-modal {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('gear-modal: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

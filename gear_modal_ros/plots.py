@@ -1,0 +1,182 @@
+"""PNG report figures (matplotlib, Agg): counterparts of the paper's Figs. 2, 7, 8, 9, 10, 11-12."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .basis import BasisSolution
+from .continuation import SweepResult
+from .hill import solve_dense
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _positive_elastic(result_or_basis):
+    ref = result_or_basis.reference_hz
+    return [j for j in range(len(ref)) if ref[j] > 0]
+
+
+def campbell(result: SweepResult, path, harmonics: int = 3, mesh_orders: int = 6):
+    """Campbell diagram: basis eigenfrequencies, their family members +-k Omega, and the
+    mesh-harmonic lines k Omega (forced excitation); veerings marked."""
+    plt = _plt()
+    om = result.omega_rad_s
+    fig, ax = plt.subplots(figsize=(9, 6))
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    fmax = 1.15 * max(np.abs(result.reference_hz))
+    for c, j in enumerate(_positive_elastic(result)):
+        f = result.frequencies_hz[:, j]
+        col = colors[c % len(colors)]
+        ax.plot(om, f, color=col, lw=2, label=f'mode {j + 1} ({result.reference_hz[j]:.0f} Hz)')
+        for k in range(-harmonics, harmonics + 1):
+            if k:
+                ax.plot(om, f + k * om / (2 * np.pi), color=col, lw=0.6, ls='--', alpha=0.6)
+    for k in range(1, mesh_orders + 1):
+        ax.plot(om, k * om / (2 * np.pi), color='0.4', lw=0.8, ls=':')
+        ax.annotate(f'{k}x mesh', (om[-1], k * om[-1] / (2 * np.pi)), fontsize=7, color='0.3')
+    for v in result.veerings:
+        j = v.mode_a - 1
+        f = np.interp(v.omega_rad_s, np.sort(om), result.frequencies_hz[np.argsort(om), j])
+        ax.plot(v.omega_rad_s, f + v.harmonic * v.omega_rad_s / (2 * np.pi), 'kx')
+    ax.set_ylim(0, fmax)
+    ax.set_xlabel('mesh frequency Omega [rad/s]')
+    ax.set_ylabel('frequency [Hz]')
+    ax.set_title(f'Campbell diagram (n = {result.n}): basis eigenfrequencies, '
+                 f'members +-k Omega (dashed), mesh orders (dotted), veerings (x)')
+    ax.legend(loc='upper left', fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def hill_spectrum(reduction, n: int, omegas, path, fmax_hz: float = 800.0):
+    """Fig. 2 counterpart: every Hill eigenvalue's Im/2pi vs Omega (families of the low modes)."""
+    plt = _plt()
+    ah = reduction.state_harmonics(2 * n)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for om in omegas:
+        lam = solve_dense(ah, n, om, left=False).eigenvalues
+        f = lam.imag / (2 * np.pi)
+        f = f[(f > 0) & (f < fmax_hz)]
+        ax.plot(np.full(f.shape, om), f, 'k.', ms=1.5)
+    ax.set_xlabel('mesh frequency Omega [rad/s]')
+    ax.set_ylabel('Im(lambda) / 2 pi [Hz]')
+    ax.set_title(f'All eigenvalues of the hyper-matrix, n = {n} (Fig. 2)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def nf_maps(result: SweepResult, path):
+    """Figs. 11-12 counterpart: NF_(j,k) vs Omega for every mode and harmonic (log axis)."""
+    plt = _plt()
+    m = result.nf.shape[1]
+    rows = (m + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(10, 2.2 * rows), sharex=True, squeeze=False)
+    cmap = plt.get_cmap('coolwarm')
+    k = result.harmonics
+    for j in range(m):
+        ax = axes[j // 2, j % 2]
+        for i, kk in enumerate(k):
+            if kk == 0:
+                continue
+            y = result.nf[:, j, i]
+            if not np.all(np.isinf(y)):
+                ax.semilogy(result.omega_rad_s, y, color=cmap((kk + result.n) / (2 * result.n)),
+                            lw=0.8, label=f'{kk:+d}' if abs(kk) <= 3 else None)
+        ax.axhline(1.0, color='k', lw=0.5)
+        ax.set_ylim(1e-2, 1e1)
+        ax.set_title(f'mode {j + 1} ({result.reference_hz[j]:.0f} Hz)', fontsize=9)
+        ax.set_ylabel('NF')
+    axes[-1, 0].set_xlabel('Omega [rad/s]')
+    axes[-1, 1].set_xlabel('Omega [rad/s]')
+    axes[0, 1].legend(fontsize=6, ncol=3, title='k', title_fontsize=6)
+    fig.suptitle(f'Normalization factors NF_(j,k), n = {result.n} (Eq. 23, Figs. 11-12)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def mode_shapes(basis: BasisSolution, path, dof_names=None):
+    """Fig. 7 counterpart: displacement parts of each mode over one mesh period."""
+    plt = _plt()
+    th = np.linspace(0, 2 * np.pi, 361)
+    shapes = basis.mode_shapes(th)                              # (T, N, 2N)
+    cols = [j for j in range(basis.n_modes) if basis.reference_hz[j] >= 0 and j % 2 == 0]
+    fig, axes = plt.subplots(1, len(cols), figsize=(3.2 * len(cols), 3), squeeze=False)
+    names = dof_names or [f'q{i + 1}' for i in range(basis.n_dof)]
+    for ax, j in zip(axes[0], cols):
+        s = shapes[:, :, j]
+        s = s / np.abs(s).max()
+        for i in range(basis.n_dof):
+            ax.plot(th, s[:, i].real, label=names[i])
+        ax.set_title(f'mode {j + 1}, {j + 2}', fontsize=9)
+        ax.set_xlabel('mesh position theta [rad]')
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f'Mode shapes over one mesh period (Re, n = {basis.n}, '
+                 f'Omega = {basis.omega_rad_s:.1f} rad/s, Fig. 7)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def quasi_static(theta, freqs_by_n: dict, path):
+    """Fig. 8 counterpart: quasi-static eigenfrequencies over mesh position for several n."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(freqs_by_n), figsize=(5 * len(freqs_by_n), 4), squeeze=False)
+    for ax, (n, f) in zip(axes[0], freqs_by_n.items()):
+        ax.plot(theta, f, 'k', lw=1)
+        ax.set_title(f'n = {n}')
+        ax.set_xlabel('mesh position theta [rad]')
+        ax.set_ylabel('eigenfrequency [Hz]')
+    fig.suptitle('Quasi-static eigenfrequencies (Eq. 22, Fig. 8)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def convergence(ns, change_pct, fig9_diff, path):
+    """Fig. 10 and Fig. 9(a) counterparts: fundamental-frequency change and response error vs n."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for i, lab in zip(range(0, change_pct.shape[1], 2), ('modes 3-4', 'modes 5-6', 'modes 7-8')):
+        a1.plot(ns, change_pct[:, i], 'o-', label=lab)
+    a1.axhline(-0.16, color='r', lw=0.8, ls='--', label='paper bound -0.16 %')
+    a1.set_xlabel('n')
+    a1.set_ylabel('change [%]')
+    a1.set_title('Fundamental frequencies vs n (Fig. 10)')
+    a1.legend(fontsize=8)
+    a2.semilogy(fig9_diff[0], fig9_diff[1], 'o-')
+    a2.set_xlabel('n')
+    a2.set_ylabel('max |q3 modal - q3 integrated| [rad]')
+    a2.set_title('Modal solution vs time integration (Fig. 9a)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_sweep_figures(result: SweepResult, reduction, basis_nominal: BasisSolution, outdir,
+                        dof_names=None) -> list[Path]:
+    """All sweep figures into ``outdir``; returns the paths written."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / 'campbell.png', out / 'nf_map.png', out / 'mode_shapes.png',
+             out / 'hill_spectrum.png', out / 'quasi_static.png']
+    campbell(result, paths[0])
+    nf_maps(result, paths[1])
+    mode_shapes(basis_nominal, paths[2], dof_names)
+    om = np.sort(result.omega_rad_s)
+    pick = om[np.linspace(0, len(om) - 1, min(len(om), 120)).astype(int)]
+    hill_spectrum(reduction, min(result.n, 4), pick, paths[3])
+    from .quasistatic import quasi_static_frequencies
+    th = np.linspace(0, 2 * np.pi, 721)
+    quasi_static(th, {n: quasi_static_frequencies(reduction, n, th) for n in (1, result.n)},
+                 paths[4])
+    return paths

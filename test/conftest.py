@@ -1,0 +1,29 @@
+"""Shared fixtures. DDS stays on loopback with a per-run domain (set here, not only in a shell)."""
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+os.environ.setdefault('MPLBACKEND', 'Agg')
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_CASE = ROOT / 'config' / 'paper_case.yaml'
+NOMINAL = 1357.59
+
+
+@pytest.fixture(scope='session')
+def paper_model():
+    from gear_modal_ros.model import load_model
+    return load_model(PAPER_CASE)
+
+
+@pytest.fixture(scope='session')
+def paper_system(paper_model):
+    return paper_model.system()
+
+
+@pytest.fixture(scope='session')
+def paper_reduction(paper_system):
+    return paper_system.elastic()
