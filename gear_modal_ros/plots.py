@@ -47,8 +47,8 @@ def campbell(result: SweepResult, path, harmonics: int = 3, mesh_orders: int = 6
     ax.set_ylim(0, fmax)
     ax.set_xlabel('mesh frequency Omega [rad/s]')
     ax.set_ylabel('frequency [Hz]')
-    ax.set_title(f'Campbell diagram (n = {result.n}): basis eigenfrequencies, '
-                 f'members +-k Omega (dashed), mesh orders (dotted), veerings (x)')
+    ax.set_title(f'Campbell diagram, n = {result.n}\nbasis eigenfrequencies (solid), family '
+                 f'members +-k Omega (dashed), mesh orders (dotted), veerings (x)', fontsize=10)
     ax.legend(loc='upper left', fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -91,13 +91,17 @@ def nf_maps(result: SweepResult, path):
             if not np.all(np.isinf(y)):
                 ax.semilogy(result.omega_rad_s, y, color=cmap((kk + result.n) / (2 * result.n)),
                             lw=0.8, label=f'{kk:+d}' if abs(kk) <= 3 else None)
+        if np.all(np.isinf(result.nf[:, j][:, k != 0])):
+            ax.set_yscale('log')
+            ax.text(0.5, 0.5, 'rigid-body pair: k = 0 only (NF = inf)', ha='center',
+                    va='center', transform=ax.transAxes, fontsize=8)
         ax.axhline(1.0, color='k', lw=0.5)
         ax.set_ylim(1e-2, 1e1)
         ax.set_title(f'mode {j + 1} ({result.reference_hz[j]:.0f} Hz)', fontsize=9)
         ax.set_ylabel('NF')
     axes[-1, 0].set_xlabel('Omega [rad/s]')
     axes[-1, 1].set_xlabel('Omega [rad/s]')
-    axes[0, 1].legend(fontsize=6, ncol=3, title='k', title_fontsize=6)
+    axes[min(1, rows - 1), 0].legend(fontsize=6, ncol=3, title='k', title_fontsize=6)
     fig.suptitle(f'Normalization factors NF_(j,k), n = {result.n} (Eq. 23, Figs. 11-12)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
