@@ -1,7 +1,7 @@
 """``gear-modal``: command line of the time-variant modal analysis.
 
-Sub-commands: ``sweep`` (tracked basis over a speed range, CSV/NPZ and PNG figures) and
-``validate`` (the paper's results beside the engine's).
+Sub-commands: ``sweep`` (tracked basis over a speed range, CSV/NPZ and PNG figures),
+``zones`` (the resonance zone map) and ``validate`` (the paper's results beside the engine's).
 """
 from __future__ import annotations
 
@@ -77,6 +77,34 @@ def build_parser() -> argparse.ArgumentParser:
                         'quasi-static frequencies) into DIR')
     s.add_argument('--no-progress', action='store_true', help='no progress bar')
 
+    z = sub.add_parser('zones', formatter_class=_Fmt,
+                       help='print the resonance zone map of the operating range',
+                       description='Parametric zones (NF_(j,k) < nf_warn), instability zones '
+                                   '(Re lambda > 0) and forced mesh-harmonic coincidences over '
+                                   'the model\'s operating range, each with its cause. The map '
+                                   'is cached on disk, keyed by a hash of the model and settings.')
+    z.add_argument('--model', type=Path, default=None,
+                   help='model YAML (default: the embedded paper case)')
+    z.add_argument('--settings', type=Path, default=None,
+                   help='settings YAML with a zones: section (e.g. config/prediction.yaml); '
+                        'the options below override it')
+    z.add_argument('--harmonics', '-n', type=_harmonics, default=None,
+                   help='number of harmonics n [10]')
+    z.add_argument('--range', dest='omega_range', default=None, metavar='MIN:MAX',
+                   help='mesh-frequency range in rad/s [the model\'s operating_range_rad_s]')
+    z.add_argument('--step', type=float, default=None, help='sweep step in rad/s [2]')
+    z.add_argument('--k-max', type=int, default=None, help='parametric harmonics 1..k_max [3]')
+    z.add_argument('--nf-warn', type=float, default=None,
+                   help='NF threshold of a parametric zone [1.0]')
+    z.add_argument('--k-forced', type=int, default=None, help='forced mesh orders 1..k_forced [3]')
+    z.add_argument('--forced-band', type=float, default=None,
+                   help='relative band |k Omega - w| <= band w of a forced coincidence [0.02]')
+    z.add_argument('--json', action='store_true', help='print the map as JSON instead')
+    z.add_argument('--cache-dir', type=Path, default=None,
+                   help='zone-map cache (default: $XDG_CACHE_HOME/gear_modal_ros)')
+    z.add_argument('--no-cache', action='store_true', help='rebuild and do not store the map')
+    z.add_argument('--no-progress', action='store_true', help='no progress bar')
+
     v = sub.add_parser('validate', formatter_class=_Fmt,
                        help='print the paper\'s results beside what the engine computes',
                        description='Table 2, Fig. 10, Fig. 9(a), the Floquet cross-check and the '
@@ -123,6 +151,51 @@ def cmd_sweep(args) -> int:
         b = solve_basis(red, args.harmonics, om_nom)
         paths = write_sweep_figures(res, red, b, args.plot, model.dof_names)
         print('figures: ' + ', '.join(str(p) for p in paths))
+    return 0
+
+
+def cmd_zones(args) -> int:
+    import json
+    from .zones import ZoneSettings, zone_map_for
+    model = _load(args.model)
+    lo = hi = None
+    if args.omega_range:
+        try:
+            lo, hi = (float(x) for x in args.omega_range.split(':'))
+        except ValueError:
+            raise ValueError(f'--range {args.omega_range!r}: expected MIN:MAX in rad/s') from None
+    if args.settings is not None:
+        from .prediction import load_settings
+        settings = load_settings(args.settings)[0]
+    else:
+        settings = ZoneSettings()
+    for name, value in (('harmonics', args.harmonics), ('omega_min_rad_s', lo),
+                        ('omega_max_rad_s', hi), ('step_rad_s', args.step),
+                        ('k_max', args.k_max), ('nf_warn', args.nf_warn),
+                        ('k_forced', args.k_forced), ('forced_band', args.forced_band)):
+        if value is not None:
+            setattr(settings, name, value)
+    zmap, cached = zone_map_for(model, settings, args.cache_dir, progress=not args.no_progress,
+                                use_cache=not args.no_cache)
+    if args.json:
+        print(json.dumps(zmap.to_dict(), indent=2, default=float))
+        return 0
+    teeth = model.meshes[0].wheel.teeth
+    rpm = 60.0 / (2 * np.pi * teeth)
+    lo, hi = zmap.omega_range
+    print(f'{model.name}: zone map {lo:g}..{hi:g} rad/s, n = {settings.harmonics}, '
+          f'model hash {model.hash}' + (' (from cache)' if cached else ''))
+    print(f'wheel shaft rpm = Omega / {teeth} teeth; {len(zmap.zones)} zones')
+    head = (f'{"kind":12s} {"mode":>15s} {"k":>3s} {"Omega lo..hi [rad/s]":>22s} '
+            f'{"wheel rpm":>17s} {"worst":>8s} {"NF min":>7s} {"growth":>7s}  cause')
+    print(head)
+    print('-' * len(head))
+    for z in zmap.zones:
+        nf = f'{z.nf_min:7.3f}' if z.kind == 'parametric' else '      -'
+        gr = f'{z.growth_rate_per_s:7.3g}' if z.kind == 'instability' else '      -'
+        print(f'{z.kind:12s} {z.label:>15s} {z.harmonic:+3d} {z.omega_lo_rad_s:10.2f}..'
+              f'{z.omega_hi_rad_s:<10.2f} {z.omega_lo_rad_s * rpm:8.2f}..{z.omega_hi_rad_s * rpm:<7.2f}'
+              f' {z.omega_worst_rad_s:8.2f} {nf} {gr}  {z.cause}')
     return 0
 
 
@@ -196,9 +269,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.command == 'sweep':
-            return cmd_sweep(args)
-        return cmd_validate(args)
+        return {'sweep': cmd_sweep, 'zones': cmd_zones, 'validate': cmd_validate}[
+            args.command](args)
     except (ModelError, ValueError) as exc:
         print(f'gear-modal {args.command}: error: {exc}', file=sys.stderr)
         return 2

@@ -85,3 +85,27 @@ def test_core_imports_no_ros():
             '"std_msgs", "diagnostic_msgs")]; print(bad); sys.exit(1 if bad else 0)')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_zones_table_json_and_cache(tmp_path):
+    import json
+    args = ('zones', '--harmonics', '3', '--range', '540:640', '--step', '2',
+            '--cache-dir', str(tmp_path), '--no-progress')
+    r = run(*args)
+    assert r.returncode == 0, r.stderr
+    assert 'w3 + 2 Omega = w5 (combination, difference type)' in r.stdout
+    assert '(from cache)' not in r.stdout
+    r2 = run(*args)
+    assert '(from cache)' in r2.stdout
+    j = json.loads(run(*args, '--json').stdout)
+    z = [z for z in j['zones'] if z['kind'] == 'parametric' and z['mode'] == 3]
+    assert len(z) == 1 and 560 < z[0]['omega_worst_rad_s'] < 610
+    assert z[0]['label'] == 'mode 3 (399 Hz)'
+
+
+def test_zones_bad_settings_file(tmp_path):
+    p = tmp_path / 's.yaml'
+    p.write_text('zones:\n  harmonix: 4\n')
+    r = run('zones', '--settings', str(p), '--no-progress', '--cache-dir', str(tmp_path))
+    assert r.returncode == 2 and 'zones.harmonix: unknown key' in r.stderr
+    assert 'Traceback' not in r.stderr
