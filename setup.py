@@ -33,6 +33,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gear-modal = gear_modal_ros.cli:main',
+            'gear_modal_monitor = gear_modal_ros.node:main',
         ],
     },
 )

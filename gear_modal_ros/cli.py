@@ -105,6 +105,43 @@ def build_parser() -> argparse.ArgumentParser:
     z.add_argument('--no-cache', action='store_true', help='rebuild and do not store the map')
     z.add_argument('--no-progress', action='store_true', help='no progress bar')
 
+    m = sub.add_parser('monitor', formatter_class=_Fmt,
+                       help='run the ROS 2 monitor node (same as ros2 run gear_modal_ros '
+                            'gear_modal_monitor)',
+                       description='Starts the gear_modal_monitor node. Parameters come from '
+                                   '--params (a ros__parameters YAML) and any --ros-args after '
+                                   'it.')
+    m.add_argument('--params', type=Path, default=None,
+                   help='ros__parameters file (e.g. config/monitor.yaml)')
+
+    r = sub.add_parser('replay', formatter_class=_Fmt,
+                       help='replay a recorded bag through the monitor pipeline',
+                       description='Runs the monitor pipeline on the speed messages of a '
+                                   'rosbag2 bag (directory or .mcap) in log-time order, as fast '
+                                   'as it can; writes the outputs as an MCAP bag and an .rrd '
+                                   'and prints the warnings. With --realtime --publish it '
+                                   'republishes the speed messages into the ROS graph at the '
+                                   'recorded rate instead.')
+    r.add_argument('bag', type=Path, help='rosbag2 bag directory or .mcap file')
+    r.add_argument('--params', type=Path, default=None,
+                   help='ros__parameters file with the speed sources and thresholds '
+                        '(default: config/monitor.yaml)')
+    r.add_argument('--topic', default=None, help='speed topic (default: found by name or type)')
+    r.add_argument('--out', type=Path, default=Path('out/replay'), help='output directory')
+    r.add_argument('--realtime', action='store_true', help='keep the recorded timing')
+    r.add_argument('--publish', action='store_true',
+                   help='with --realtime: republish the speed messages (no local pipeline)')
+    r.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+    d = sub.add_parser('make-demo-bag', formatter_class=_Fmt,
+                       help='write a synthetic turbine run as a rosbag2 MCAP bag',
+                       description='Start-up, a dwell near the mode-3 combination zone, gusts '
+                                   'near the 2 x mesh forced coincidence, nominal operation and '
+                                   'a shutdown, on /rotor_speed and /generator/joint_states.')
+    d.add_argument('--out', type=Path, default=Path('out/demo_bag'), help='bag directory')
+    d.add_argument('--duration', type=float, default=240.0, help='length in s')
+    d.add_argument('--rate', type=float, default=20.0, help='sample rate in Hz')
+
     v = sub.add_parser('validate', formatter_class=_Fmt,
                        help='print the paper\'s results beside what the engine computes',
                        description='Table 2, Fig. 10, Fig. 9(a), the Floquet cross-check and the '
@@ -199,6 +236,62 @@ def cmd_zones(args) -> int:
     return 0
 
 
+def _monitor_params(path):
+    from .config import load_params_file
+    if path is None:
+        path = default_model_path().parent / 'monitor.yaml'
+    return load_params_file(path), path
+
+
+def cmd_monitor(args, rest) -> int:
+    from .node import main as node_main
+    ros_args = list(rest)
+    if args.params is not None:
+        _monitor_params(args.params)           # validate before starting ROS
+        ros_args = ['--ros-args', '--params-file', str(args.params)] + [
+            a for a in ros_args if a != '--ros-args']
+    return node_main(['gear_modal_monitor'] + ros_args)
+
+
+def cmd_make_demo_bag(args) -> int:
+    from .demo_bag import write_demo_bag
+    if args.duration <= 0 or args.rate <= 0:
+        raise ValueError('--duration and --rate must be positive')
+    counts = write_demo_bag(args.out, args.duration, args.rate)
+    print(f'wrote demo bag {args.out}: ' + ', '.join(f'{t} ({n})' for t, n in counts.items()))
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from .bag import bag_files
+    bag_files(args.bag)                        # clear error for a missing bag
+    cfg, params = _monitor_params(args.params)
+    if args.realtime and args.publish:
+        from .republish import republish
+        return republish(args.bag, cfg, args.topic)
+    from .pipeline import level_name
+    from .replay import replay
+    res = replay(args.bag, cfg, args.out, args.topic, progress=not args.no_progress)
+    print(f'replayed {res.samples} samples of {res.source.topic} [{res.source.msg_type}, '
+          f'{res.source.unit}, ratio {res.source.ratio:g}] from {args.bag}'
+          + (f'; skipped {res.skipped}' if res.skipped else ''))
+    for p in res.problems:
+        print(f'  note: {p}')
+    shown = [c for c in res.changes if not (c.old == -1 and c.new == 0)]
+    print(f'{len(shown)} state changes:')
+    print(f'  {"t [s]":>8}  {"status":24s} {"change":14s} message')
+    for c in shown:
+        t = c.t_s - res.start_ns * 1e-9
+        print(f'  {t:8.2f}  {c.label:24s} {level_name(c.old) if c.old >= 0 else "-":>5} -> '
+              f'{level_name(c.new):5s}  {c.message}')
+    print(f'outputs: {res.run_dir}/bag (MCAP), {res.run_dir}/{res.run_dir.name}.rrd')
+    print(f'open in the Rerun viewer: .venv/bin/rerun {res.run_dir}/{res.run_dir.name}.rrd')
+    if res.samples == 0:
+        print('gear-modal replay: error: no usable speed sample in the bag', file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_validate(args) -> int:
     from . import validation as V
     model = _load(args.model)
@@ -267,11 +360,15 @@ def cmd_validate(args) -> int:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, rest = parser.parse_known_args(argv)
+    if rest and args.command != 'monitor':
+        parser.error(f'unrecognized arguments: {" ".join(rest)}')
     try:
-        return {'sweep': cmd_sweep, 'zones': cmd_zones, 'validate': cmd_validate}[
-            args.command](args)
-    except (ModelError, ValueError) as exc:
+        if args.command == 'monitor':
+            return cmd_monitor(args, rest)
+        return {'sweep': cmd_sweep, 'zones': cmd_zones, 'validate': cmd_validate,
+                'replay': cmd_replay, 'make-demo-bag': cmd_make_demo_bag}[args.command](args)
+    except (ModelError, ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f'gear-modal {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -139,6 +139,7 @@ class ResonancePredictor:
         self.trend = SpeedTrend(self.settings.window_s)
         self.last_valid_t: float | None = None
         self.rejected = 0
+        self.last_trend: Trend | None = None
         self._near: set[int] = set()            # zones whose alarm band is set (by index)
         self._level: dict[int, Level] = {}
         self._lower_since: dict[int, float | None] = {}
@@ -183,6 +184,7 @@ class ResonancePredictor:
         records = []
         stale = self.last_valid_t is None or t_now_s - self.last_valid_t > s.stale_s
         tr: Trend | None = None if stale else self.trend.estimate()
+        self.last_trend = tr
         for mode in zm.modes:
             lam0 = complex(zm.eigenvalues[0, mode - 1])
             if stale or tr is None:

@@ -1,0 +1,36 @@
+# Parameters of the gear_modal_monitor node (ros__parameters format). Also read by
+# `gear-modal replay --params`. Units are in the names; see `gear_modal_ros/config.py`.
+gear_modal_monitor:
+  ros__parameters:
+    model_file: ""                      # empty: the embedded paper case (config/paper_case.yaml)
+    harmonics: 10
+    # speed sources: the first is the primary; the others are cross-checked against it
+    speed_topics: ["/rotor_speed", "/generator/joint_states"]
+    speed_types: ["std_msgs/msg/Float64", "sensor_msgs/msg/JointState"]
+    speed_units: ["rpm", "rad/s"]
+    speed_ratios: [1.0, 0.23157894736842105]   # wheel-shaft speed per measured speed (22/95)
+    speed_joint_names: ["", "pinion_shaft"]
+    disagreement_tolerance: 0.02
+    nf_warn: 1.0
+    nf_error: 0.3
+    horizon_s: 30.0
+    stale_s: 2.0
+    clear_s: 2.0
+    alarm_deadband_rad_s: 2.0
+    alarm_deadband_frac: 0.01
+    window_s: 5.0
+    omega_deadband_rad_s: 2.0
+    monitored_min_rad_s: 500.0          # below: the 3216 Hz mode is frequency-modulated
+    monitored_max_rad_s: 1500.0
+    zone_min_rad_s: 0.0                 # 0: the model's operating range
+    zone_max_rad_s: 0.0
+    zone_step_rad_s: 2.0
+    zone_k_max: 3
+    zone_cache_dir: ""
+    output_dir: "out/monitor"
+    mcap_enabled: true
+    mcap_max_bytes: 268435456
+    rerun_enabled: true
+    rerun_connect: ""
+    hardware_id: "wind-turbine-gearbox/intermediate-stage"
+    diagnostics_period_s: 1.0

@@ -1,0 +1,296 @@
+"""``gear_modal_monitor``: the rclpy node, a thin adapter over :mod:`pipeline`.
+
+Subscribes to one or more shaft-speed topics (sensor-data QoS), hands each sample to a worker
+thread (the subscription callback only decodes and queues), and publishes:
+
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): a status per elastic mode named
+  ``<node>: mode <j> (<f> Hz)`` plus ``<node>: overall``, key-values holding the warning record;
+- ``~/resonance_warnings``: the statuses that are not OK (reliable QoS);
+- ``~/basis_eigenvalues``, ``~/normalization_factors`` (std_msgs/Float64MultiArray with a filled
+  layout) and ``~/mesh_frequency`` (std_msgs/Float64) after each basis update.
+
+Every input and output message goes to a rosbag2 MCAP bag and the results to an .rrd file,
+both under ``output_dir``; both are finished on SIGINT/SIGTERM.
+"""
+from __future__ import annotations
+
+import queue
+import sys
+import threading
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
+
+from . import ros_messages as rm
+from .config import BY_NAME, PARAMETERS, MonitorConfig, validate
+from .model import ModelError, load_model
+from .pipeline import MonitorPipeline, extract_speed
+from .zones import zone_map_for
+
+TICK_S = 0.25
+
+
+def message_class(type_name: str):
+    pkg, _, name = type_name.split('/')
+    mod = __import__(f'{pkg}.msg', fromlist=[name])
+    return getattr(mod, name)
+
+
+def resolve_model_path(path: str) -> Path:
+    if path:
+        return Path(path)
+    from .cli import default_model_path
+    return default_model_path()
+
+
+def build_pipeline(cfg: MonitorConfig, progress=False):
+    """(model, zone map, pipeline) for a configuration; raises ModelError/ValueError."""
+    model = load_model(resolve_model_path(cfg.model_file))
+    zmap, _ = zone_map_for(model, cfg.zone_settings(), cfg.zone_cache_dir or None,
+                           progress=progress)
+    settings = cfg.prediction_settings(model.meshes[0].wheel.teeth, zmap.omega_range)
+    pipe = MonitorPipeline(model, int(cfg.harmonics), zmap, settings,
+                           float(cfg.omega_deadband_rad_s))
+    return model, zmap, pipe
+
+
+def open_outputs(cfg: MonitorConfig, node_name: str, run_name: str, zmap, modes, rpm_factor,
+                 namespace: str = ''):
+    """MCAP bag and Rerun recording under output_dir/run_name (either may be disabled)."""
+    from .bag import BagWriter
+    from .outputs import MonitorOutputs
+    run_dir = Path(cfg.output_dir) / run_name
+    bag = rr = None
+    errors = []
+    try:
+        if cfg.mcap_enabled:
+            bag = BagWriter(run_dir / 'bag', max_bytes=int(cfg.mcap_max_bytes))
+    except OSError as exc:
+        errors.append(f'MCAP logging disabled: {exc}')
+    try:
+        if cfg.rerun_enabled:
+            from .rerun_log import RerunLogger
+            rr = RerunLogger(run_dir / f'{run_name}.rrd', modes, connect_url=cfg.rerun_connect
+                             or None)
+            rr.log_zones(zmap, rpm_factor)
+    except Exception as exc:  # noqa: BLE001 - no viewer log is not a reason to stop
+        errors.append(f'Rerun logging disabled: {exc}')
+    out = MonitorOutputs(node_name, cfg.hardware_id, bag, rr, float(cfg.diagnostics_period_s),
+                         namespace)
+    out.log_errors.extend(errors)
+    return out, run_dir
+
+
+class GearModalMonitor(Node):
+    def __init__(self, **kwargs):
+        super().__init__('gear_modal_monitor', **kwargs)
+        for p in PARAMETERS:
+            self.declare_parameter(p.name, p.default, self._descriptor(p))
+        self.cfg = MonitorConfig({p.name: self.get_parameter(p.name).value for p in PARAMETERS})
+        self.cfg.check()
+        self.sources = self.cfg.sources()
+        self.get_logger().info('building the zone map (cached after the first run)...')
+        self.model, self.zmap, self.pipe = build_pipeline(self.cfg)
+        self.get_logger().info(f'zone map: {len(self.zmap.zones)} zones over '
+                               f'{self.zmap.omega_range[0]:g}..{self.zmap.omega_range[1]:g} '
+                               f'rad/s, model hash {self.model.hash}')
+        run_name = 'gear_modal_' + datetime.now().strftime('%Y%m%d_%H%M%S_%f')
+        rpm_factor = 60.0 / (2 * 3.141592653589793 * self.model.meshes[0].wheel.teeth)
+        self.out, self.run_dir = open_outputs(self.cfg, self.get_name(), run_name, self.zmap,
+                                              self.zmap.modes, rpm_factor,
+                                              self.get_namespace())
+        for e in self.out.log_errors:
+            self.get_logger().error(e)
+        self.get_logger().info(f'logging to {self.run_dir}')
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pubs = {
+            'diagnostics': self.create_publisher(rm.DiagnosticArray, '/diagnostics', reliable),
+            'warnings': self.create_publisher(rm.DiagnosticArray, '~/resonance_warnings',
+                                              reliable),
+            'eigenvalues': self.create_publisher(rm.Float64MultiArray, '~/basis_eigenvalues',
+                                                 reliable),
+            'nf': self.create_publisher(rm.Float64MultiArray, '~/normalization_factors',
+                                        reliable),
+            'mesh': self.create_publisher(rm.Float64, '~/mesh_frequency', reliable),
+        }
+        self._queue: queue.Queue = queue.Queue()
+        self._latest: dict[int, tuple[int, float]] = {}
+        self._last_sample_ns = None
+        self._input_counts = {'accepted': 0, 'rejected': 0, 'undecodable': 0}
+        self.subs = []
+        for i, src in enumerate(self.sources):
+            cls = message_class(src.msg_type)
+            self.subs.append(self.create_subscription(
+                cls, src.topic, lambda data, i=i, cls=cls: self._on_speed(i, cls, data),
+                qos_profile_sensor_data, raw=True))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.timer = self.create_timer(TICK_S, self._on_tick)
+        self._stop = threading.Event()
+        self.worker = threading.Thread(target=self._work, name='gear_modal_worker', daemon=True)
+        self.worker.start()
+        self._closed = False
+
+    @staticmethod
+    def _descriptor(p) -> ParameterDescriptor:
+        d = ParameterDescriptor(description=p.description)
+        if p.lo is not None and isinstance(p.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(p.lo),
+                                                         to_value=float(p.hi), step=0.0)]
+        elif p.lo is not None and isinstance(p.default, int) and not isinstance(p.default, bool):
+            d.integer_range = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=1)]
+        return d
+
+    # ---- input (subscription thread: decode, queue, log; nothing heavy)
+    def _on_speed(self, i: int, cls, data: bytes):
+        t_ns = self.get_clock().now().nanoseconds
+        src = self.sources[i]
+        self.out.log_input(src.topic, src.msg_type, data, t_ns)
+        try:
+            value = extract_speed(src, deserialize_message(data, cls))
+        except Exception:  # noqa: BLE001 - a malformed message is counted, never fatal
+            value = None
+        if value is None:
+            self._input_counts['undecodable'] += 1
+            return
+        omega = src.mesh_frequency(value, self.pipe.wheel_teeth)
+        self._latest[i] = (t_ns, omega)
+        if i == 0:
+            self._last_sample_ns = t_ns
+            self._queue.put(('sample', t_ns, omega))
+
+    def _on_tick(self):
+        t_ns = self.get_clock().now().nanoseconds
+        last = self._last_sample_ns
+        if last is None or (t_ns - last) * 1e-9 > self.pipe.predictor.settings.stale_s:
+            self._queue.put(('tick', t_ns, None))
+
+    # ---- parameters
+    def _on_set_parameters(self, params):
+        new = dict(self.cfg.values)
+        for prm in params:
+            why = validate(prm.name, prm.value)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
+            new[prm.name] = prm.value
+        cand = MonitorConfig(new)
+        try:
+            cand.check()
+            if new['model_file'] != self.cfg.model_file:
+                load_model(resolve_model_path(new['model_file']))     # reject bad files now
+        except (ValueError, ModelError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if any(new[k] != self.cfg.values[k] for k in ('speed_topics', 'speed_types')):
+            return SetParametersResult(successful=False,
+                                       reason='speed topics and types are fixed at start-up')
+        rebuild = any(BY_NAME[p.name].rebuild for p in params)
+        self.cfg = cand
+        self.sources = cand.sources()
+        if rebuild:
+            self._queue.put(('rebuild', 0, cand))
+        return SetParametersResult(successful=True)
+
+    # ---- worker
+    def _publish(self, items):
+        for key, msg in items:
+            self.pubs[key].publish(msg)
+
+    def _input_status(self):
+        values = dict(self._input_counts)
+        values['rejected'] = self.pipe.predictor.rejected
+        level, msg = 0, 'speed sources agree'
+        p = self._latest.get(0)
+        if len(self.sources) > 1 and p is not None:
+            worst = 0.0
+            for i in range(1, len(self.sources)):
+                s = self._latest.get(i)
+                if s is None or abs(s[0] - p[0]) > 1e9 or p[1] <= 0:
+                    continue
+                worst = max(worst, abs(s[1] - p[1]) / p[1])
+                values[f'omega_{self.sources[i].topic}'] = s[1]
+            values['omega_primary'] = p[1]
+            values['max_relative_difference'] = worst
+            if worst > float(self.cfg.disagreement_tolerance):
+                level = 1
+                msg = (f'speed sources disagree by {100 * worst:.1f} % (> '
+                       f'{100 * float(self.cfg.disagreement_tolerance):.1f} %); using the '
+                       f'primary {self.sources[0].topic}')
+        return rm.extra_status(f'{self.get_name()}: speed input', level, msg,
+                               self.cfg.hardware_id, values)
+
+    def _work(self):
+        while not self._stop.is_set():
+            try:
+                kind, t_ns, payload = self._queue.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            try:
+                if kind == 'rebuild':
+                    self._rebuild(payload)
+                    continue
+                if kind == 'sample':
+                    self.pipe.add_omega(t_ns * 1e-9, payload)
+                    self.out.on_omega(t_ns, payload)
+                step = self.pipe.evaluate(t_ns * 1e-9)
+                self.out.extra_statuses = [self._input_status()]
+                self._publish(self.out.on_step(t_ns, step))
+                for c in step.changes:
+                    if c.old != -1 or c.new != 0:
+                        self.get_logger().info(f'{c.label}: level {c.old} -> {c.new}: '
+                                               f'{c.message}')
+                om = self.pipe.basis_due() if self._queue.empty() else None
+                if om is not None:
+                    basis = self.pipe.update_basis(om)
+                    self._publish(self.out.on_basis(t_ns, basis))
+            except Exception as exc:  # noqa: BLE001 - keep monitoring, say what happened
+                self.get_logger().error(f'worker: {type(exc).__name__}: {exc}')
+
+    def _rebuild(self, cfg):
+        try:
+            model, zmap, pipe = build_pipeline(cfg)
+        except (ValueError, ModelError, OSError) as exc:
+            self.get_logger().error(f'rebuild rejected, keeping the running model: {exc}')
+            return
+        self.model, self.zmap, self.pipe = model, zmap, pipe
+        self.get_logger().info(f'zone map rebuilt: {len(zmap.zones)} zones, model hash '
+                               f'{model.hash}')
+
+    def close(self):
+        if self._closed:
+            return
+        self._closed = True
+        self._stop.set()
+        if self.worker.is_alive():
+            self.worker.join(timeout=5.0)
+        self.out.close()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = GearModalMonitor()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ModelError) as exc:
+        print(f'gear_modal_monitor: configuration error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            print(f'gear_modal_monitor: logs finished in {node.run_dir}', file=sys.stderr)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
