@@ -10,7 +10,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 1 )))
 export MPLBACKEND := Agg
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test demo validate sweep bench clean
 
 $(STAMP): setup.py setup.cfg package.xml requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,7 @@ $(STAMP): setup.py setup.cfg package.xml requirements.txt
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps -e .
 	$(PY) -c "import gear_modal_ros, numpy, scipy, yaml, rclpy; print('set-up ok:', gear_modal_ros.__file__)"
+	-$(VENV)/bin/rerun analytics disable > /dev/null 2>&1
 	touch $@
 
 venv: $(STAMP)
@@ -26,10 +27,20 @@ test: $(STAMP)
 	$(PY) -m pytest
 
 demo: $(STAMP)
-	$(VENV)/bin/gear-modal validate
+	rm -rf $(OUT)/demo_bag $(OUT)/replay
+	$(VENV)/bin/gear-modal make-demo-bag --out $(OUT)/demo_bag
+	$(VENV)/bin/gear-modal replay $(OUT)/demo_bag --params config/monitor.yaml --out $(OUT)/replay
+	@echo
+	@echo "demo bag:  $(OUT)/demo_bag (rosbag2 MCAP)"
+	@echo "outputs:   $$(ls -d $(OUT)/replay/replay_*)/bag (MCAP), $$(ls $(OUT)/replay/replay_*/*.rrd)"
+	@echo "viewer:    $(VENV)/bin/rerun $$(ls $(OUT)/replay/replay_*/*.rrd)"
+
+validate: $(STAMP)
+	$(VENV)/bin/gear-modal validate --plot $(OUT)/plots
+
+sweep: $(STAMP)
 	$(VENV)/bin/gear-modal sweep --model config/paper_case.yaml --harmonics 10 \
 	    --omega 100:1500:5 --out $(OUT)/paper_sweep_n10 --plot $(OUT)/plots
-	@echo "sweep tables: $(OUT)/paper_sweep_n10.csv, $(OUT)/paper_sweep_n10.npz; figures: $(OUT)/plots/"
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

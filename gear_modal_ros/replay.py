@@ -99,6 +99,9 @@ def replay(bag_path, cfg: MonitorConfig, out_dir, topic: str | None = None,
             step(t_chk)
 
     try:
+        if msgs:
+            # a node started before its input reports STALE until the first sample
+            step(msgs[0].log_time_ns - 1)
         for m in it:
             if last_ns is not None:
                 stale_check(m.log_time_ns)

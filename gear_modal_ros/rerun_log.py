@@ -5,7 +5,7 @@ sequence, for the Campbell view against mesh frequency):
 
 - ``campbell/time/mode_<j>`` basis eigenfrequencies [Hz], ``campbell/time/mesh_x<k>`` k Omega;
 - ``campbell/omega/...`` the same on the ``mesh_frequency`` timeline;
-- ``nf/mode_<j>/k<+k>`` NF_(j,k) for |k| <= k_max;
+- ``nf/mode_<j>/k_p<k>``, ``k_m<k>`` NF_(j,+k), NF_(j,-k) for |k| <= k_max;
 - ``mode_shapes/mode_<j>`` displacement part of r_j(theta) over one mesh period (Fig. 7);
 - ``zones`` the zone map as a markdown table;
 - ``warnings`` state changes as a text log with levels;
@@ -112,7 +112,8 @@ class RerunLogger:
         for j in self.modes:
             for k in range(-min(self.k_max, n), min(self.k_max, n) + 1):
                 if k:
-                    self.rec.log(f'nf/mode_{j}/k{k:+d}', rr.Scalars(min(nf[j - 1, n + k], 1e6)))
+                    self.rec.log(f'nf/mode_{j}/{harmonic_path(k)}',
+                                 rr.Scalars(min(nf[j - 1, n + k], 1e6)))
         th = np.linspace(0, 2 * np.pi, 73)
         shapes = basis.mode_shapes(th)                      # (T, N, 2N)
         for j in self.modes:
@@ -140,6 +141,11 @@ class RerunLogger:
             self.closed = True
             self.rec.flush()
             self.rec.disconnect()
+
+
+def harmonic_path(k: int) -> str:
+    """Entity-path name of harmonic k: k_p2 for +2, k_m1 for -1 ('+' is escaped in paths)."""
+    return f'k_{"p" if k > 0 else "m"}{abs(k)}'
 
 
 def _name(level: int) -> str:
