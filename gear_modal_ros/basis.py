@@ -76,7 +76,7 @@ def _same_family(spectrum: HillSpectrum, i: int, j: int, tol: float) -> bool:
     ka = np.arange(lo + m, hi + m + 1) + n
     kb = np.arange(lo, hi + 1) + n
     ov = abs(np.vdot(a[ka].ravel(), b[kb].ravel()))
-    return ov > 0.5 * np.linalg.norm(a) * np.linalg.norm(b)
+    return ov > 0.9 * np.linalg.norm(a) * np.linalg.norm(b)
 
 
 def select_basis(spectrum: HillSpectrum, refs: ModeReferences, predicted=None,
@@ -106,7 +106,8 @@ def select_basis(spectrum: HillSpectrum, refs: ModeReferences, predicted=None,
         clash = None
         for a in range(len(sel)):
             for b in range(a + 1, len(sel)):
-                if _same_family(spectrum, sel[a], sel[b], 1e-7):
+                # loose congruence (truncated members differ slightly), decided by overlap
+                if _same_family(spectrum, sel[a], sel[b], 1e-4):
                     clash = (a, b)
                     break
             if clash:
@@ -144,6 +145,7 @@ class BasisSolution:
     spectrum_index: np.ndarray | None = None
     scores: np.ndarray | None = None
     _left: np.ndarray | None = field(default=None, repr=False)
+    _nf: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_modes(self) -> int:
@@ -159,11 +161,11 @@ class BasisSolution:
 
     @property
     def rigid_modes(self) -> np.ndarray:
-        return np.array([i for ab in self.jordan for i in ab], dtype=int)
+        return np.arange(2 * len(self.jordan))       # the rigid chains come first
 
     @property
     def elastic_modes(self) -> np.ndarray:
-        return np.setdiff1d(np.arange(self.n_modes), self.rigid_modes)
+        return np.arange(2 * len(self.jordan), self.n_modes)
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -194,7 +196,9 @@ class BasisSolution:
     @property
     def nf(self) -> np.ndarray:
         """Normalization factors NF_(j,k) (Eq. 23), shape (2N, 2n+1)."""
-        return normalization_factors(self.layers)
+        if self._nf is None:
+            self._nf = normalization_factors(self.layers)
+        return self._nf
 
     def label(self, j: int) -> str:
         """Human label of mode index j (0-based), e.g. 'mode 3 (399 Hz)'."""

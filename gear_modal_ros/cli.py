@@ -333,6 +333,9 @@ def cmd_validate(args) -> int:
             obs['rigid_min_nf'] > 1)
         row(f'NF obs. 2, n={n}: NF_j,k = NF_j+1,-k', 'equal', f'{obs["symmetry"]:.1e}',
             obs['symmetry'] < 1e-6)
+        if obs['lockin']:
+            row(f'  except lock-in 2 w_j = k Omega, n={n}', '(not discussed)',
+                ', '.join(f'mode {m} @ {w:.0f}' for m, w in obs['lockin']), True)
         row(f'NF obs. 3, n={n}: mode 3 +2 minimum [rad/s]',
             f'~600 ((w5-w3)/2 = {obs["mode3_p2_expected"]:.1f})',
             f'{obs["mode3_p2_min_omega"]:.0f} (NF {obs["mode3_p2_min"]:.2f})',

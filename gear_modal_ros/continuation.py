@@ -21,8 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from collections import Counter
+
 from .basis import BasisSolution, ModeReferences, basis_from_spectrum, content_scores, select_basis
-from .hill import hyper_matrix_static, solve_dense
+from .hill import HillSpectrum, hyper_matrix_static, solve_dense
+from .incremental import StructuredHill
 from .system import ElasticReduction
 
 
@@ -78,6 +81,32 @@ class SweepResult:
         return z
 
 
+def _shift(v: np.ndarray, m: int) -> np.ndarray:
+    """Family member with shift m of harmonic blocks v (2n+1, s): v'_k = v_(k+m), zero-filled."""
+    out = np.zeros_like(v)
+    if m > 0:
+        out[:-m] = v[m:]
+    elif m < 0:
+        out[-m:] = v[:m]
+    else:
+        out[:] = v
+    return out
+
+
+def _shared_family(lam: np.ndarray, x: np.ndarray, om: float) -> bool:
+    """Do two of these eigenpairs belong to one family (lambda_c = lambda_a + i m Omega and
+    x_c = x_a shifted by m)? Congruence is loose (truncation), the vector overlap decides."""
+    d = lam[None, :] - lam[:, None]
+    m = np.rint(d.imag / om).astype(int)
+    near = (np.abs(d - 1j * m * om) < 1e-2 * om) & (m != 0)
+    for a, c in zip(*np.nonzero(near)):
+        va, vc = _shift(x[a], int(m[a, c])), x[c]
+        ov = abs(np.vdot(va, vc)) / (np.linalg.norm(va) * np.linalg.norm(vc) + 1e-300)
+        if ov > 0.5:
+            return True
+    return False
+
+
 def _conjugate_partner(j: int, ref_hz: np.ndarray) -> int:
     """Index of the conjugate partner of elastic mode j (pairs are adjacent in label order)."""
     if ref_hz[j] > 0:
@@ -97,10 +126,17 @@ class ContinuationTracker:
     max_step_rad_s : beyond this |Delta Omega| the prediction is not trusted (re-anchor on the
         eigenvectors alone). Default: Omega/4 at the new point.
     nf_veering : a coincidence counts as a veering when NF_(a,k) drops below this there.
+    incremental : use the structured corrector (:mod:`incremental`) between nearby Omegas and
+        the dense solve only to (re-)anchor; ``stats`` counts which path ran and why.
     """
 
+    # incremental path guards (see _incremental)
+    STEP_FRAC = 0.02          # |dOmega| <= max(2 % of Omega, 2 rad/s)
+    STEP_MIN_RAD_S = 2.0
+    MEMBER_MARGIN = 0.05      # members within this selection cost of the tracked one: corrected
+
     def __init__(self, reduction: ElasticReduction, n: int, max_step_rad_s: float | None = None,
-                 nf_veering: float = 2.0):
+                 nf_veering: float = 2.0, incremental: bool = True):
         if n < 0:
             raise ValueError(f'n = {n}: the number of harmonics must be >= 0')
         self.reduction = reduction
@@ -112,6 +148,24 @@ class ContinuationTracker:
         self.nf_veering = nf_veering
         self.basis: BasisSolution | None = None
         self.veerings: list[Veering] = []
+        self.stats: Counter = Counter()
+        self._modal = None                       # (right, left) modal vectors of the labels
+        self.structured = None
+        if incremental:
+            try:
+                self.structured = StructuredHill(reduction, self.n, self.refs)
+            except (ValueError, np.linalg.LinAlgError):
+                self.structured = None           # no rank-one structure: dense only
+        ref = np.concatenate([np.zeros(2 * reduction.n_rigid),
+                              self.refs.eigenvalues.imag / (2 * np.pi)])
+        el = np.nonzero(ref != 0)[0]
+        self._pos = [i for i in range(len(self.refs.eigenvalues))
+                     if self.refs.eigenvalues[i].imag > 0]
+        self._pairs_ok = (len(self._pos) * 2 == len(self.refs.eigenvalues)
+                          and all(abs(self.refs.eigenvalues[i + 1]
+                                      - np.conj(self.refs.eigenvalues[i])) < 1e-9 * abs(
+                                          self.refs.eigenvalues[i]) for i in self._pos))
+        del el
 
     @property
     def omega_rad_s(self) -> float | None:
@@ -139,47 +193,156 @@ class ContinuationTracker:
         if not np.isfinite(om) or om <= 0:
             raise ValueError(f'mesh frequency {omega_rad_s!r} rad/s: must be positive and finite')
         predicted = self.predict(om)
-        spec = solve_dense(self.state_harmonics, self.n, om, left=True, static=self._static)
-        scores = content_scores(spec, self.refs)
-        sel = select_basis(spec, self.refs, predicted, scores=scores)
-        new = basis_from_spectrum(spec, self.reduction, self.refs, sel,
-                                  scores[np.arange(len(sel)), sel])
+        new = None
+        if self.structured is not None and predicted is not None:
+            new = self._incremental(om, predicted)
+        if new is None:
+            new = self._dense(om, predicted)
         if self.basis is not None:
             self.veerings.extend(self._veerings_between(self.basis, new))
         self.basis = new
         return new
 
+    def _dense(self, om: float, predicted) -> BasisSolution:
+        self.stats['dense'] += 1
+        spec = solve_dense(self.state_harmonics, self.n, om, left=True, static=self._static)
+        scores = content_scores(spec, self.refs)
+        sel = select_basis(spec, self.refs, predicted, scores=scores)
+        if self.structured is not None:
+            sh = self.structured
+            self._modal = (sh.to_modal(spec.right[sel]), spec.left[sel] @ sh.psi.conj())
+        return basis_from_spectrum(spec, self.reduction, self.refs, sel,
+                                   scores[np.arange(len(sel)), sel])
+
+    def _incremental(self, om: float, predicted) -> BasisSolution | None:
+        """Predictor-corrector update, or None (the reason counted in ``stats``) to go dense.
+
+        1. Rayleigh-quotient correction of the tracked positive-frequency eigenpairs from the
+           Taylor prediction (conjugates by symmetry).
+        2. The dense selection cost of every label against every tracked family's members
+           (shifted copies, exact for the tracked member itself). Where another member comes
+           within ``MEMBER_MARGIN`` of the tracked one (veering, member switch), that member is
+           corrected too and the dense path's own selection runs on the candidates: the result
+           is the one the dense solve would give.
+        """
+        b, sh, n = self.basis, self.structured, self.n
+        if self._modal is None or not self._pairs_ok:
+            self.stats['dense: no modal state'] += 1
+            return None
+        if abs(om - b.omega_rad_s) > max(self.STEP_FRAC * om, self.STEP_MIN_RAD_S):
+            self.stats['dense: large step'] += 1
+            return None
+        pos = self._pos
+        xr, xl = self._modal
+        lam, x, ok, _ = sh.refine(om, predicted[pos], xr[pos])
+        if not ok.all():
+            self.stats['dense: corrector did not converge'] += 1
+            return None
+        if np.any(np.abs(lam - predicted[pos]) > 0.05 * om):
+            self.stats['dense: corrector left the track'] += 1
+            return None
+        yl = sh.left_vectors(om, lam, xl[pos])
+        lam_all, x_all, xl_all = self._with_conjugates(lam, x, yl)
+        L = len(lam_all)
+        # two tracks on one family (a corrector slid across a veering): the other family is
+        # lost, re-anchor densely
+        if _shared_family(lam_all, x_all, om):
+            self.stats['dense: two tracks on one family'] += 1
+            return None
+        r_all = sh.to_state(x_all)
+        energy = np.einsum('pks,pks->p', r_all.conj(), r_all).real
+        lam0 = self.refs.eigenvalues
+        kk = np.arange(-n, n + 1)
+        # approximate cost of label j for member m of family f (block m becomes block 0)
+        s_fm = np.abs(x_all) ** 2 / energy[:, None, None]              # (f, m, j)
+        lam_fm = lam_all[:, None] + 1j * kk[None, :] * om               # (f, m)
+        cost = (-s_fm.transpose(2, 0, 1)
+                + 0.5 * np.abs(lam_fm[None] - lam0[:, None, None]) / om
+                + 1e-3 * np.abs(lam_fm[None] - predicted[:, None, None]) / om)  # (j, f, m)
+        own = cost[np.arange(L), np.arange(L), n]
+        contested = cost < (own[:, None, None] + self.MEMBER_MARGIN)
+        contested[np.arange(L), np.arange(L), n] = False
+        fm = sorted({(f, m) for _, f, m in zip(*np.nonzero(contested))})
+        if not fm:
+            self.stats['incremental'] += 1
+            return self._accept(om, lam_all, x_all, xl_all, np.arange(L))
+        if len(fm) > 8:
+            self.stats['dense: many contested members'] += 1
+            return None
+        # correct the contested members from their shifted copies, then select as dense does
+        f_idx = np.array([f for f, _ in fm])
+        shifts = np.array([m - n for _, m in fm])
+        x0 = np.stack([_shift(x_all[f], s) for f, s in zip(f_idx, shifts)])
+        l0 = np.stack([_shift(xl_all[f], s) for f, s in zip(f_idx, shifts)])
+        lam_c, x_c, ok_c, _ = sh.refine(om, lam_all[f_idx] + 1j * shifts * om, x0)
+        if not ok_c.all():
+            self.stats['dense: contested member did not converge'] += 1
+            return None
+        xl_c = sh.left_vectors(om, lam_c, l0, steps=2)
+        lam_u = np.concatenate([lam_all, lam_c])
+        x_u = np.concatenate([x_all, x_c])
+        xl_u = np.concatenate([xl_all, xl_c])
+        spec = sh.spectrum(om, lam_u, x_u, xl_u)
+        sel = select_basis(spec, self.refs, predicted)
+        if _shared_family(lam_u[sel], x_u[sel], om):
+            self.stats['dense: contested selection shares a family'] += 1
+            return None
+        self.stats['incremental (contested)'] += 1
+        return self._accept(om, lam_u, x_u, xl_u, sel)
+
+    def _with_conjugates(self, lam, x, xl):
+        """Full label set from the positive-frequency ones: r_conj[k] = conj(r[-k])."""
+        sh = self.structured
+        r, l = sh.to_state(x), xl @ sh.psi_inv.conj()
+        L = 2 * len(self._pos)
+        lam_all = np.empty(L, dtype=complex)
+        r_all = np.empty((L,) + r.shape[1:], dtype=complex)
+        l_all = np.empty_like(r_all)
+        for i, j in enumerate(self._pos):
+            lam_all[j], lam_all[j + 1] = lam[i], np.conj(lam[i])
+            r_all[j], r_all[j + 1] = r[i], np.conj(r[i][::-1])
+            l_all[j], l_all[j + 1] = l[i], np.conj(l[i][::-1])
+        return lam_all, sh.to_modal(r_all), l_all @ sh.psi.conj()
+
+    def _accept(self, om, lam, x, xl, sel):
+        sh = self.structured
+        spec = sh.spectrum(om, lam[sel], x[sel], xl[sel])
+        self._modal = (x[sel], xl[sel])
+        scores = content_scores(spec, self.refs)
+        idx = np.arange(len(sel))
+        return basis_from_spectrum(spec, self.reduction, self.refs, idx, scores[idx, idx])
+
     def _veerings_between(self, old: BasisSolution, new: BasisSolution) -> list[Veering]:
+        """Coincidences w_a + k Omega = w_b passed between two solutions (sign change of
+        Im(lambda_a + i k Omega - lambda_b)) where NF_(a,k) < nf_veering."""
         el = new.elastic_modes
         k = new.harmonics
-        nz = k != 0
         ref = new.reference_hz
+        g0 = (old.eigenvalues[el][:, None, None] + 1j * k[None, None, :] * old.omega_rad_s
+              - old.eigenvalues[el][None, :, None]).imag                  # (a, b, k)
+        g1 = (new.eigenvalues[el][:, None, None] + 1j * k[None, None, :] * new.omega_rad_s
+              - new.eigenvalues[el][None, :, None]).imag
+        nf_min = np.minimum(old.nf[el], new.nf[el])                        # (a, k)
+        hit = (np.sign(g0) != np.sign(g1)) & (nf_min[:, None, :] < self.nf_veering)
+        hit[:, :, new.n] = False
+        hit[np.arange(len(el)), np.arange(len(el)), :] = False
+        if not hit.any():
+            return []
         out, seen = [], set()
-        for a in el:
-            la0, la1 = old.eigenvalues[a], new.eigenvalues[a]
-            for b in el:
-                if b == a:
-                    continue
-                g0 = (la0 + 1j * k * old.omega_rad_s - old.eigenvalues[b]).imag
-                g1 = (la1 + 1j * k * new.omega_rad_s - new.eigenvalues[b]).imag
-                hit = nz & (np.sign(g0) != np.sign(g1))
-                for kk in k[hit]:
-                    i = kk + new.n
-                    nf_min = float(min(old.nf[a, i], new.nf[a, i]))
-                    if nf_min >= self.nf_veering:
-                        continue
-                    f = g0[i] / (g0[i] - g1[i])
-                    om = old.omega_rad_s + f * (new.omega_rad_s - old.omega_rad_s)
-                    # canonical form: mode a positive frequency and the lower-numbered of the two
-                    ca, cb = _conjugate_partner(a, ref), _conjugate_partner(b, ref)
-                    forms = [(a, b, kk), (b, a, -kk), (ca, cb, -kk), (cb, ca, kk)]
-                    good = [x for x in forms if ref[x[0]] > 0] or forms
-                    aa, bb, kc = min(good, key=lambda x: (x[0] > x[1], x[0]))
-                    key = (aa, bb, kc)
-                    if key in seen:
-                        continue
-                    seen.add(key)
-                    out.append(Veering(int(aa) + 1, int(bb) + 1, int(kc), float(om), nf_min))
+        for ia, ib, ik in zip(*np.nonzero(hit)):
+            a, b, kk = int(el[ia]), int(el[ib]), int(k[ik])
+            f = g0[ia, ib, ik] / (g0[ia, ib, ik] - g1[ia, ib, ik])
+            om = old.omega_rad_s + f * (new.omega_rad_s - old.omega_rad_s)
+            # canonical form: mode a positive frequency and the lower-numbered of the two
+            ca, cb = _conjugate_partner(a, ref), _conjugate_partner(b, ref)
+            forms = [(a, b, kk), (b, a, -kk), (ca, cb, -kk), (cb, ca, kk)]
+            good = [x for x in forms if ref[x[0]] > 0] or forms
+            key = min(good, key=lambda x: (x[0] > x[1], x[0]))
+            if key in seen:
+                continue
+            seen.add(key)
+            out.append(Veering(key[0] + 1, key[1] + 1, key[2], float(om),
+                               float(nf_min[ia, ik])))
         return out
 
     def sweep(self, omegas, progress: bool = False, desc: str = 'sweep') -> SweepResult:

@@ -140,7 +140,9 @@ class GearModel:
             harmonics=self.stiffness_harmonics, stiffness_at=self.stiffness_at,
             jumps_rad=self.jumps_rad(),
             piecewise_constant=all(m.stiffness.piecewise_constant for m in self.meshes),
-            load=self.load_N_m)
+            load=self.load_N_m,
+            mesh_factors=lambda kmax: [(m.direction(self.ndof), m.fourier(kmax))
+                                       for m in self.meshes])
 
     def mesh_frequency_rad_s(self, wheel_speed_rad_s: float) -> float:
         """Omega = z_wheel * shaft speed of the first mesh's wheel."""

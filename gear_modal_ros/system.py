@@ -36,6 +36,8 @@ class PeriodicSystem:
     jumps_rad : positions in [0, 2 pi) where K(theta) jumps.
     piecewise_constant : K(theta) constant between jumps.
     load : (N,) constant external load (N m).
+    mesh_factors : optional callable ``kmax -> [(g, c_k)]``: the rank-one mesh terms with
+        K_k = K_const delta_k0 + sum_m c_(m,k) g_m g_m^T (used by the incremental corrector).
     """
 
     mass: np.ndarray
@@ -45,6 +47,7 @@ class PeriodicSystem:
     jumps_rad: np.ndarray = field(default_factory=lambda: np.empty(0))
     piecewise_constant: bool = False
     load: np.ndarray | None = None
+    mesh_factors: Callable[[int], list] | None = None   # kmax -> [(g (N,), c_k (2kmax+1,))]
 
     def __post_init__(self):
         self.mass = np.atleast_2d(np.asarray(self.mass, dtype=float))

@@ -85,7 +85,10 @@ def nf_observations(result):
 
     Returns a dict:
     - ``rigid_min_nf``: smallest NF_(1..2, k != 0) (k = 0 dominant when > 1; inf when exact);
-    - ``symmetry``: max |NF_(j,k) - NF_(j+1,-k)| / NF_(j,k) over the elastic pairs;
+    - ``symmetry``: max |NF_(j,k) - NF_(j+1,-k)| / NF_(j,k) over the elastic pairs, outside
+      principal-parametric lock-in; ``lockin``: [(mode, Omega)] where the pair's damping splits
+      (2 w_j = k Omega: the two families become real-multiplier families, no longer conjugate,
+      and one of them is less damped: the symmetry of observation 2 cannot hold there);
     - ``mode3_p2_min_omega``: Omega of the local minimum of NF_(3,+2) in 400..800 rad/s, and
       ``mode3_p2_min``: its value; ``mode3_p2_expected``: (w5 - w3) / 2 from the n = 0 modes;
     - ``modes78_min_at_400``, ``modes78_min_600_1500``: smallest NF_(7..8, k != 0).
@@ -94,11 +97,15 @@ def nf_observations(result):
     k = result.harmonics
     nz = k != 0
     out = {'rigid_min_nf': float(nf[:, 0:2][:, :, nz].min())}
-    sym = []
+    sym, lockin = [], []
+    lam = result.eigenvalues
     for j in (2, 4, 6):
-        a, b = nf[:, j, :], nf[:, j + 1, ::-1]
-        sym.append(np.max(np.abs(a - b) / a))
+        split = np.abs(lam[:, j].real - lam[:, j + 1].real) > 1e-6 * np.abs(lam[:, j])
+        lockin += [(j + 1, float(w)) for w in om[split]]
+        a, b = nf[~split, j, :], nf[~split, j + 1, ::-1]
+        sym.append(np.max(np.abs(a - b) / a) if len(a) else 0.0)
     out['symmetry'] = float(max(sym))
+    out['lockin'] = lockin
     if n >= 2:
         win = (om >= 400) & (om <= 800)
         i = np.argmin(nf[win, 2, n + 2])

@@ -12,7 +12,9 @@ from conftest import ROOT
 from gear_modal_ros.bag import BagWriter, read_bag
 from rosbag_check import mcap_summary, rosbags_messages
 
-SAMPLES = ROOT.parent / 'shared' / 'data' / 'rosbag2-samples'
+SAMPLES = next((p for p in (ROOT.parent / 'shared' / 'data' / 'rosbag2-samples',
+                Path('/work/shared/data/rosbag2-samples')) if p.is_dir()),
+               ROOT.parent / 'shared' / 'data' / 'rosbag2-samples')
 
 
 def _write(dirpath, n=50, max_bytes=256 * 1024 * 1024):

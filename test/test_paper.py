@@ -37,6 +37,12 @@ def test_nf_observations(paper_reduction, n):
     obs = V.nf_observations(V.nf_sweep(paper_reduction, n, om))
     assert obs['rigid_min_nf'] > 1                            # 1: k = 0 dominant for rigid modes
     assert obs['symmetry'] < 1e-6                             # 2: NF_(j,k) = NF_(conj j,-k)
+    # ... except where the pair locks into a principal parametric resonance 2 w_j = k Omega
+    w = np.abs(V.table2(paper_reduction)) * 2 * np.pi
+    assert len(obs['lockin']) < 0.05 * len(om)                # narrow regions
+    for mode, om_l in obs['lockin']:
+        k = np.rint(2 * w[mode - 1] / om_l)
+        assert abs(2 * w[mode - 1] / k - om_l) / om_l < 0.01, (mode, om_l)
     assert abs(obs['mode3_p2_min_omega'] - obs['mode3_p2_expected']) <= 25   # 3
     assert obs['mode3_p2_min'] < 1.5
     if n in (3, 10):                                          # 5

@@ -1,0 +1,190 @@
+"""Incremental basis update: a structured corrector far cheaper than a dense Hill solve.
+
+The time variation enters only through the mesh stiffness, so every A_k (k != 0) has rank one
+per mesh: A_k = sum_m c_(m,k) u_m w_m^T with u_m = [0; -M^-1 g_m], w_m = [g_m; 0]. In the modal
+coordinates of the time-invariant A_0 = Psi Lambda Psi^-1 the hyper-matrix (Eq. 9) becomes
+diagonal plus low rank:
+
+    A~ = diag(lambda_j - i r Omega) + (I (x) U~) C (I (x) W~^T),   U~ = Psi^-1 U, W~^T = W^T Psi,
+
+C holding c_(m, r-s) for r != s (size (2n+1) M, M meshes). Shifted solves with it cost one
+(2n+1) M system (Woodbury), so Rayleigh-quotient iteration from the Taylor prediction converges
+to the tracked eigenpairs in a few cheap steps. Left vectors come from the adjoint, which has the
+same structure. The caller falls back to the dense solve when this does not converge.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .hill import HillSpectrum
+
+
+class StructuredHill:
+    """Diagonal-plus-low-rank form of A_hat for one elastic system and n.
+
+    refs_right : (s, s) Psi, the time-invariant right modes (columns) defining the modal frame.
+    """
+
+    def __init__(self, reduction, n: int, refs):
+        self.n = n
+        sysm = reduction.system
+        ne = reduction.n_elastic
+        self.s = 2 * ne
+        self.psi = refs.right
+        self.psi_inv = np.linalg.inv(self.psi)
+        self.lam0 = refs.eigenvalues                       # diag of Lambda (s,)
+        # rank-one factors per mesh from the stiffness harmonics of each mesh alone
+        minv = np.linalg.inv(reduction.mass)
+        if sysm.mesh_factors is not None:
+            meshes = [(reduction.basis.T @ g, c) for g, c in sysm.mesh_factors(2 * n)]
+        else:
+            meshes = _mesh_terms_from_harmonics(reduction, n)
+        u_cols, w_cols, coeffs = [], [], []
+        for g, c in meshes:                              # g: elastic direction, c: c_k k=-2n..2n
+            u_cols.append(np.concatenate([np.zeros(ne), -minv @ g]))
+            w_cols.append(np.concatenate([g, np.zeros(ne)]))
+            coeffs.append(c)
+        self.M = len(u_cols)
+        U = np.array(u_cols).T                             # (s, M)
+        W = np.array(w_cols).T
+        self.Ut = self.psi_inv @ U                         # (s, M)
+        self.Wt = (W.T @ self.psi).T                       # (s, M): columns w~ = Psi^T w
+        k = np.arange(-n, n + 1)
+        d = k[:, None] - k[None, :]
+        m = (2 * n + 1) * self.M
+        C = np.zeros((2 * n + 1, self.M, 2 * n + 1, self.M), dtype=complex)
+        for a, c in enumerate(coeffs):
+            blk = np.where(d != 0, c[d + 2 * n], 0.0)
+            C[:, a, :, a] = blk
+        self.C = C.reshape(m, m)
+        self.k = k
+
+    def diag(self, omega):
+        """d_(r,j) = lambda_j - i r Omega, shape (2n+1, s)."""
+        return self.lam0[None, :] - 1j * omega * self.k[:, None]
+
+    def apply(self, x, omega):
+        """A~ x for x of shape (B, 2n+1, s)."""
+        z = np.einsum('sm,brs->brm', self.Wt, x).reshape(x.shape[0], -1)   # W~^T x
+        cz = (z @ self.C.T).reshape(x.shape[0], 2 * self.n + 1, self.M)
+        return self.diag(omega)[None] * x + np.einsum('sm,brm->brs', self.Ut, cz)
+
+    def solve_shifted(self, b, sigma, omega, adjoint=False):
+        """(A~ - sigma)^-1 b (or (A~^H - conj sigma)^-1 b), batched over sigma (B,)."""
+        B = b.shape[0]
+        R = 2 * self.n + 1
+        if adjoint:
+            dd = np.conj(self.diag(omega))[None] - np.conj(sigma)[:, None, None]
+            P, Q, C = self.Wt.conj(), self.Ut.conj(), self.C.conj().T
+        else:
+            dd = self.diag(omega)[None] - sigma[:, None, None]
+            P, Q, C = self.Ut, self.Wt, self.C
+        delta = 1.0 / dd                                   # (B, R, s)
+        y0 = delta * b
+        if self.M == 1:                                    # one mesh: G is diagonal
+            q, p = Q[:, 0], P[:, 0]
+            g = delta @ (q * p)                            # (B, R)
+            T = np.eye(R)[None] + g[:, :, None] * C[None]
+            z = y0 @ q                                     # (B, R)
+            t = np.linalg.solve(T, z[:, :, None])[:, :, 0]
+            return y0 - delta * (t @ C.T)[:, :, None] * p[None, None, :]
+        # G_r = Q^T diag(delta_r) P  (M x M per harmonic block)
+        G = np.einsum('sa,zrs,sc->zrac', Q, delta, P)      # (B, R, M, M)
+        m = R * self.M
+        Gfull = np.zeros((B, m, m), dtype=complex)
+        for r in range(R):
+            sl = slice(r * self.M, (r + 1) * self.M)
+            Gfull[:, sl, sl] = G[:, r]
+        T = np.eye(m)[None] + Gfull @ C[None]
+        z = np.einsum('sm,brs->brm', Q, y0).reshape(B, m, 1)
+        t = np.linalg.solve(T, z)
+        cz = (C[None] @ t).reshape(B, R, self.M)
+        return y0 - delta * np.einsum('sm,brm->brs', P, cz)
+
+    def refine(self, omega, lam, x, iters: int = 10, tol: float = 1e-12, min_iters: int = 2):
+        """Rayleigh-quotient iteration from (lam (B,), x (B, 2n+1, s) modal vectors).
+
+        ``min_iters`` steps run before the first residual check (from a Taylor prediction two
+        steps reach machine precision), then one more per check. Returns (lam, x, converged,
+        residual).
+        """
+        lam = np.asarray(lam, dtype=complex).copy()
+        B = x.shape[0]
+        x = x / np.linalg.norm(x.reshape(B, -1), axis=1)[:, None, None]
+        res = np.full(lam.shape, np.inf)
+        scale = np.abs(lam) + omega
+        for it in range(iters):
+            y = self.solve_shifted(x, lam, omega)
+            x = y / np.linalg.norm(y.reshape(B, -1), axis=1)[:, None, None]
+            if it + 1 < min_iters:
+                # Rayleigh quotient without the residual: x^H A x
+                lam = np.einsum('brs,brs->b', x.conj(), self.apply(x, omega))
+                continue
+            ax = self.apply(x, omega)
+            lam = np.einsum('brs,brs->b', x.conj(), ax)    # x normalised
+            res = np.linalg.norm((ax - lam[:, None, None] * x).reshape(B, -1), axis=1) / scale
+            if np.all(res < tol):
+                break
+        return lam, x, res < 1e3 * tol, res
+
+    def left_vectors(self, omega, lam, start, steps: int = 1):
+        """Left eigenvectors (modal frame) at converged eigenvalues ``lam``.
+
+        With v the left null vector of T(lambda) = I + G(lambda) C (size (2n+1) M), the left
+        eigenvector of A~ is l^H = -v^H W~^T (D - lambda)^-1, so only the small system is
+        solved. ``start`` (previous left vectors) only fixes the phase; ``steps`` is unused for
+        one mesh and the number of adjoint inverse-iteration steps otherwise.
+        """
+        if self.M != 1:
+            sigma = lam * (1 + 1e-11) + 1e-11
+            y = start
+            for _ in range(steps):
+                y = self.solve_shifted(y, sigma, omega, adjoint=True)
+                y = y / np.linalg.norm(y.reshape(y.shape[0], -1), axis=1)[:, None, None]
+            return y
+        R = 2 * self.n + 1
+        q, p = self.Wt[:, 0], self.Ut[:, 0]
+        delta = 1.0 / (self.diag(omega)[None] - lam[:, None, None])
+        g = delta @ (q * p)
+        T = np.eye(R)[None] + g[:, :, None] * self.C[None]
+        # inverse iteration on T^H for its (near-)null vector
+        rhs = np.ones((len(lam), R, 1), dtype=complex)
+        v = np.linalg.solve(np.conj(T.transpose(0, 2, 1)), rhs)[:, :, 0]
+        l = -v[:, :, None] * np.conj(delta * q[None, None, :])
+        l /= np.linalg.norm(l.reshape(len(lam), -1), axis=1)[:, None, None]
+        return l
+
+    # ---- frames
+    def to_modal(self, r):
+        """State-coordinate harmonic blocks (B, 2n+1, s) -> modal frame."""
+        return r @ self.psi_inv.T
+
+    def to_state(self, x):
+        return x @ self.psi.T
+
+    def spectrum(self, omega, lam, x, xl) -> HillSpectrum:
+        """A HillSpectrum of just these eigenpairs (state coordinates)."""
+        r = self.to_state(x)
+        # left vectors transform with Psi^-H: l = (I (x) Psi^-H) l~
+        l = xl @ self.psi_inv.conj()
+        return HillSpectrum(omega, self.n, lam, r, l)
+
+
+def _mesh_terms_from_harmonics(reduction, n):
+    """Rank-one mesh factors (g, c_k) recovered from the stiffness harmonics when the system
+    does not provide them: K_k (k != 0) = sum_m c_(m,k) g_m g_m^T."""
+    kh = reduction.harmonics(2 * n)
+    osc = np.concatenate([kh[:2 * n], kh[2 * n + 1:]])    # k != 0
+    # the oscillating part spans the mesh directions: take its dominant rank
+    stack = np.concatenate([osc.real, osc.imag]).reshape(-1, kh.shape[1])
+    _, sv, vt = np.linalg.svd(stack, full_matrices=False)
+    rank = int(np.sum(sv > 1e-10 * max(sv.max(), 1e-300)))
+    if rank == 0:
+        return []
+    if rank > 1:
+        raise ValueError('stiffness harmonics of rank > 1 need the mesh factors '
+                         '(PeriodicSystem.mesh_factors)')
+    g = vt[0]
+    c = np.einsum('i,kij,j->k', g, kh, g)                  # g^T K_k g with |g| = 1
+    c[2 * n] = 0.0
+    return [(g, c)]
