@@ -1,53 +1,208 @@
-"""Benchmarks (run by `make bench`; timings are not asserted by tests).
+"""Benchmarks (``make bench``): timings and ratios measured side by side in one run.
 
-Dense Hill solve per Omega on the paper case at several n, and a tracked sweep.
+1. per-Omega update on the paper case at n = 5, 10, 18, 30: incremental (tracked step) vs the
+   dense solve (numpy eig of the hyper-matrix, the paper's method) vs scipy shift-invert
+   (``eigs`` with sigma at each predicted eigenvalue);
+2. full sweep 10 -> 1500 rad/s in 1 rad/s steps at n = 18 (dense timed on a subsample, scaled);
+3. growth with size: torsional chains N = 4, 10, 20, 40 DOFs (N/4 meshes) at n = 10;
+4. node end-to-end: 100 Hz speed input for ``--node-seconds`` (60), latency from the sample's
+   arrival at the node (diagnostics header stamp) to the diagnostics' arrival back at the
+   publisher (median, p99), and the node's CPU use.
+
+Timings are wall-clock minima/medians on this machine; tests never assert them.
 """
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gear_modal_ros.continuation import ContinuationTracker  # noqa: E402
-from gear_modal_ros.hill import solve_dense  # noqa: E402
+from gear_modal_ros.generator import torsional_chain  # noqa: E402
+from gear_modal_ros.hill import hyper_matrix  # noqa: E402
 from gear_modal_ros.model import load_model  # noqa: E402
 
 
-def best_of(fn, repeat=5):
+def timed(fn, repeat=5):
     ts = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t)
-    return min(ts)
+    return min(ts), float(np.median(ts))
+
+
+def incremental_step_time(red, n, omega, steps=60, dw=0.25):
+    tr = ContinuationTracker(red, n)
+    tr.update(omega)
+    ws = omega + dw * np.arange(1, steps + 1)
+    t = time.perf_counter()
+    for w in ws:
+        tr.update(w)
+    dt = (time.perf_counter() - t) / steps
+    inc = tr.stats['incremental'] + tr.stats['incremental (contested)']
+    return dt, inc, steps, tr
+
+
+def per_omega(red):
+    print('1. per-Omega update, paper case (elastic state size 6), Omega ~ 1357.6 rad/s')
+    print(f'{"n":>4} {"size":>5} {"dense numpy eig":>16} {"shift-invert eigs":>18} '
+          f'{"incremental":>12} {"dense/incr":>11} {"eigs/incr":>10}')
+    rows = []
+    for n in (5, 10, 18, 30):
+        ah = red.state_harmonics(2 * n)
+        A = hyper_matrix(ah, n, 1357.6)
+        t_dense, _ = timed(lambda: np.linalg.eig(A), 5)
+        t_inc, inc, steps, tr = incremental_step_time(red, n, 1357.6)
+        lam = tr.basis.eigenvalues[tr.basis.elastic_modes][tr._pos]
+        As = sp.csc_matrix(A)
+
+        def si():
+            for s in lam:
+                spla.eigs(As, k=1, sigma=s + 1e-3, which='LM')
+        t_si, _ = timed(si, 3)
+        rows.append((n, t_dense, t_si, t_inc))
+        print(f'{n:4d} {A.shape[0]:5d} {t_dense * 1e3:13.2f} ms {t_si * 1e3:15.2f} ms '
+              f'{t_inc * 1e3:9.3f} ms {t_dense / t_inc:10.1f}x {t_si / t_inc:9.1f}x'
+              f'   ({inc}/{steps} steps incremental)')
+    return rows
+
+
+def full_sweep(red, n=18):
+    om = np.arange(10.0, 1500.0 + 1e-9, 1.0)
+    tr = ContinuationTracker(red, n)
+    t = time.perf_counter()
+    tr.sweep(om)
+    t_inc = time.perf_counter() - t
+    sub = om[::50]
+    td = ContinuationTracker(red, n, incremental=False)
+    t = time.perf_counter()
+    td.sweep(sub)
+    t_dense = (time.perf_counter() - t) / len(sub) * len(om)
+    print(f'\n2. full sweep 10 -> 1500 rad/s, 1 rad/s steps, n = {n}: {len(om)} points')
+    print(f'   incremental (measured): {t_inc:.2f} s   dense (timed on {len(sub)} points, '
+          f'scaled): {t_dense:.1f} s   ratio {t_dense / t_inc:.1f}x')
+    print('   paths: ' + ', '.join(f'{k} {v}' for k, v in sorted(tr.stats.items())))
+    return t_inc, t_dense
+
+
+def growth():
+    print('\n3. growth with size, torsional chains at n = 10 (per-Omega update)')
+    print(f'{"N":>4} {"meshes":>6} {"size":>6} {"dense numpy eig":>16} {"incremental":>12} '
+          f'{"ratio":>8}')
+    for N in (4, 10, 20, 40):
+        M = max(1, N // 4)
+        red = torsional_chain(N, M).system().elastic()
+        n = 10
+        A = hyper_matrix(red.state_harmonics(2 * n), n, 800.0)
+        t_dense, _ = timed(lambda: np.linalg.eig(A), 2 if N < 40 else 1)
+        t_inc, inc, steps, _ = incremental_step_time(red, n, 800.0, steps=20, dw=0.1)
+        print(f'{N:4d} {M:6d} {A.shape[0]:6d} {t_dense * 1e3:13.1f} ms {t_inc * 1e3:9.2f} ms '
+              f'{t_dense / t_inc:7.1f}x   ({inc}/{steps} incremental)')
+
+
+def node_latency(seconds: float):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from std_msgs.msg import Float64
+    import yaml
+    print(f'\n4. node end-to-end: 100 Hz input for {seconds:g} s (n = 10, diagnostics every '
+          'sample)')
+    tmp = Path(tempfile.mkdtemp(prefix='gm_bench_'))
+    params = {'gear_modal_monitor': {'ros__parameters': {
+        'harmonics': 10, 'speed_topics': ['/bench/speed'],
+        'speed_types': ['std_msgs/msg/Float64'], 'speed_units': ['rad/s'],
+        'speed_ratios': [1.0 / 95.0], 'speed_joint_names': [''],
+        'zone_min_rad_s': 1000.0, 'zone_max_rad_s': 1500.0, 'zone_step_rad_s': 2.0,
+        'output_dir': str(tmp / 'out'), 'zone_cache_dir': str(tmp / 'cache'),
+        'diagnostics_period_s': 0.01, 'rerun_enabled': True, 'mcap_enabled': True}}}
+    pfile = tmp / 'params.yaml'
+    pfile.write_text(yaml.safe_dump(params))
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    proc = subprocess.Popen([sys.executable, '-m', 'gear_modal_ros.cli', 'monitor', '--params',
+                             str(pfile)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node('gm_bench_driver')
+    lat = []
+
+    def on_diag(m):
+        now = time.time_ns()
+        st = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        lat.append((now - st) * 1e-6)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(Float64, '/bench/speed', qos_profile_sensor_data)
+    th = threading.Thread(target=lambda: rclpy.spin(node), daemon=True)
+    th.start()
+    try:
+        t0 = time.monotonic()
+        while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 180:
+            time.sleep(0.1)
+        time.sleep(1.0)
+
+        def cpu():
+            with open(f'/proc/{proc.pid}/stat') as fh:
+                f = fh.read().split(')')[1].split()
+            return (int(f[11]) + int(f[12])) / os.sysconf('SC_CLK_TCK')
+        c0, w0 = cpu(), time.monotonic()
+        lat.clear()
+        sent, t_start = 0, time.monotonic()
+        while time.monotonic() - t_start < seconds:
+            t = time.monotonic() - t_start
+            pub.publish(Float64(data=1250.0 + 40.0 * np.sin(0.2 * t) + 2.0 * np.sin(7 * t)))
+            sent += 1
+            nxt = t_start + sent * 0.01
+            time.sleep(max(0.0, nxt - time.monotonic()))
+        time.sleep(1.0)
+        c1, w1 = cpu(), time.monotonic()
+        a = np.array(lat)
+        print(f'   sent {sent} samples, received {len(a)} diagnostics; latency median '
+              f'{np.median(a):.2f} ms, p99 {np.percentile(a, 99):.2f} ms, max {a.max():.1f} ms; '
+              f'node CPU {100 * (c1 - c0) / (w1 - w0):.0f} % of one core')
+        half = len(a) // 2
+        print(f'   backlog check: median latency first half {np.median(a[:half]):.2f} ms, '
+              f'second half {np.median(a[half:]):.2f} ms')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--node-seconds', type=float, default=60.0)
+    ap.add_argument('--skip-node', action='store_true')
+    ap.add_argument('--skip-growth', action='store_true')
+    args = ap.parse_args()
     red = load_model(ROOT / 'config' / 'paper_case.yaml').system().elastic()
-    print('dense Hill solve per Omega, paper case (elastic state size 6)')
-    print(f'{"n":>4} {"size":>6} {"eig only [ms]":>14} {"eig+left [ms]":>14} {"tracked update [ms]":>20}')
-    for n in (5, 10, 18, 30):
-        ah = red.state_harmonics(2 * n)
-        t1 = best_of(lambda: solve_dense(ah, n, 1357.59, left=False))
-        t2 = best_of(lambda: solve_dense(ah, n, 1357.59, left=True))
-        tr = ContinuationTracker(red, n)
-        tr.update(1357.0)
-        om = iter(1357.0 + np.arange(1, 100))
-        t3 = best_of(lambda: tr.update(next(om)))
-        print(f'{n:4d} {6 * (2 * n + 1):6d} {t1 * 1e3:14.2f} {t2 * 1e3:14.2f} {t3 * 1e3:20.2f}')
-    n = 18
-    tr = ContinuationTracker(red, n)
-    om = np.arange(10.0, 1500.0 + 1e-9, 1.0)
-    sub = om[::50]
-    t = time.perf_counter()
-    tr.sweep(sub)
-    dt = time.perf_counter() - t
-    print(f'\nsweep 10 -> 1500 rad/s, 1 rad/s steps, n = 18: {len(om)} points; dense tracked '
-          f'update {dt / len(sub) * 1e3:.1f} ms/point (timed on {len(sub)}) -> '
-          f'{dt / len(sub) * len(om):.1f} s for the full sweep')
+    per_omega(red)
+    full_sweep(red)
+    if not args.skip_growth:
+        growth()
+    if not args.skip_node:
+        node_latency(args.node_seconds)
 
 
 if __name__ == '__main__':

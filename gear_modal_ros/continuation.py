@@ -156,16 +156,13 @@ class ContinuationTracker:
                 self.structured = StructuredHill(reduction, self.n, self.refs)
             except (ValueError, np.linalg.LinAlgError):
                 self.structured = None           # no rank-one structure: dense only
-        ref = np.concatenate([np.zeros(2 * reduction.n_rigid),
-                              self.refs.eigenvalues.imag / (2 * np.pi)])
-        el = np.nonzero(ref != 0)[0]
+        # positive-frequency labels; their partners follow by symmetry on the incremental path
         self._pos = [i for i in range(len(self.refs.eigenvalues))
                      if self.refs.eigenvalues[i].imag > 0]
         self._pairs_ok = (len(self._pos) * 2 == len(self.refs.eigenvalues)
                           and all(abs(self.refs.eigenvalues[i + 1]
                                       - np.conj(self.refs.eigenvalues[i])) < 1e-9 * abs(
                                           self.refs.eigenvalues[i]) for i in self._pos))
-        del el
 
     @property
     def omega_rad_s(self) -> float | None:

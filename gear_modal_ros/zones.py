@@ -133,7 +133,7 @@ class ZoneMap:
 
 
 def _cause(mode_idx: int, harmonic: int, omega: float, lam: np.ndarray, ref_hz: np.ndarray,
-           elastic: np.ndarray, kind: str) -> tuple[str, int | None]:
+           elastic: np.ndarray) -> tuple[str, int | None]:
     """Name the mechanism from the families: which family does w_j + k Omega meet?"""
     j = mode_idx
     target = lam[j].imag + harmonic * omega
@@ -242,7 +242,7 @@ def build_zone_map(reduction, settings: ZoneSettings, model_hash: str = '',
                        and z.contains(w_min) for z in zones):
                     continue
                 lam = solver.basis(w_min).eigenvalues
-                cause, partner = _cause(j, k, w_min, lam, ref, elastic, 'parametric')
+                cause, partner = _cause(j, k, w_min, lam, ref, elastic)
                 zones.append(Zone('parametric', j + 1, k, float(e_lo), float(e_hi), w_min,
                                   cause, nf_min=float(np.exp(y_min)), partner=partner,
                                   mode_hz=float(ref[j])))
@@ -274,7 +274,7 @@ def build_zone_map(reduction, settings: ZoneSettings, model_hash: str = '',
                 best, kbest = l, kk
         mpos = j if ref[j] > 0 else j - 1
         if best is not None:
-            cause, partner = _cause(j, kbest, w_worst, lam, ref, elastic, 'instability')
+            cause, partner = _cause(j, kbest, w_worst, lam, ref, elastic)
             cause = cause.replace('(principal parametric)', '(principal parametric, unstable)')
             cause = cause.replace('type)', 'type, unstable)')
         else:
