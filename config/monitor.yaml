@@ -10,6 +10,9 @@ gear_modal_monitor:
     speed_units: ["rpm", "rad/s"]
     speed_ratios: [1.0, 0.23157894736842105]   # wheel-shaft speed per measured speed (22/95)
     speed_joint_names: ["", "pinion_shaft"]
+    max_mesh_frequency_rad_s: 2500.0    # physical maximum (overspeed); above: a glitch
+    max_accel_rad_s2: 500.0             # faster mesh-frequency changes between samples: glitches
+    allow_reversal: false
     disagreement_tolerance: 0.02
     nf_warn: 1.0
     nf_error: 0.3
@@ -19,6 +22,7 @@ gear_modal_monitor:
     alarm_deadband_rad_s: 2.0
     alarm_deadband_frac: 0.01
     window_s: 5.0
+    evaluate_period_s: 0.01            # evaluate states at most at 100 Hz of sample time
     omega_deadband_rad_s: 2.0
     monitored_min_rad_s: 500.0          # below: the 3216 Hz mode is frequency-modulated
     monitored_max_rad_s: 1500.0
@@ -30,6 +34,7 @@ gear_modal_monitor:
     output_dir: "out/monitor"
     mcap_enabled: true
     mcap_max_bytes: 268435456
+    mcap_chunk_bytes: 32768
     rerun_enabled: true
     rerun_connect: ""
     hardware_id: "wind-turbine-gearbox/intermediate-stage"

@@ -160,6 +160,7 @@ class BagWriter:
         self.closed = False
         self.error: str | None = None
         self._open_next()
+        self._write_metadata()          # a killed writer still leaves a listing of its files
 
     def _open_next(self):
         f = _File(f'{self.name}_{len(self.files)}.mcap')
@@ -207,6 +208,7 @@ class BagWriter:
             if self._fh.tell() >= self.max_bytes:
                 self._finish_file()
                 self._open_next()
+                self._write_metadata()
 
     def _metadata(self) -> dict:
         starts = [f.start_ns for f in self.files if f.start_ns is not None]
@@ -252,8 +254,12 @@ class BagWriter:
                 if self._w is not None:
                     self._finish_file()
             finally:
-                (self.dir / 'metadata.yaml').write_text(
-                    yaml.safe_dump(self._metadata(), sort_keys=False))
+                self._write_metadata()
+
+    def _write_metadata(self):
+        tmp = self.dir / 'metadata.yaml.tmp'
+        tmp.write_text(yaml.safe_dump(self._metadata(), sort_keys=False))
+        tmp.replace(self.dir / 'metadata.yaml')
 
     def __enter__(self):
         return self
@@ -307,40 +313,85 @@ def bag_files(path) -> list[Path]:
     return files
 
 
+def _summary_records(f: Path):
+    """Schemas and channels from the summary of a finished file ({}, {} if unfinished)."""
+    from mcap.reader import make_reader
+    try:
+        with open(f, 'rb') as fh:
+            s = make_reader(fh).get_summary()
+        if s is None:
+            return {}, {}
+        return dict(s.schemas), dict(s.channels)
+    except Exception:  # noqa: BLE001 - unfinished or damaged: fall back to inline records
+        return {}, {}
+
+
 def read_bag(path, topics: set | None = None) -> BagContents:
     """Read every readable message (all topics, or ``topics``) of a bag, in log-time order.
 
-    Unfinished or truncated files are read with the streaming reader up to the last complete
-    record; what could not be read is listed in ``problems``.
+    Chunks are decoded one by one: a corrupt chunk (bad CRC or compression) is skipped and
+    reading goes on; an unfinished file (writer killed) is read up to its last complete
+    record. What could not be read is listed in ``problems``.
     """
-    from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
-    from mcap.records import Channel, Message, Schema
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
     out = BagContents(Path(path))
     for f in bag_files(path):
-        schemas, channels = {}, {}
+        schemas, channels = _summary_records(f)
+        chans = {cid: (c.topic, schemas[c.schema_id].name if c.schema_id in schemas else '')
+                 for cid, c in channels.items()}
+        for topic, typ in chans.values():
+            out.topics.setdefault(topic, [typ, 0])
+        skipped = 0
+
+        def handle(rec):
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                sch = schemas.get(rec.schema_id)
+                chans[rec.id] = (rec.topic, sch.name if sch else '')
+                out.topics.setdefault(rec.topic, [sch.name if sch else '', 0])
+            elif isinstance(rec, Message):
+                topic, typ = chans.get(rec.channel_id, (None, None))
+                if topic is None:
+                    return False
+                out.topics[topic][1] += 1
+                if topics is None or topic in topics:
+                    out.messages.append(BagMessage(topic, typ, rec.data, rec.log_time,
+                                                   rec.publish_time))
+            return True
+
         try:
             with open(f, 'rb') as fh:
-                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
-                    if isinstance(rec, Schema):
-                        schemas[rec.id] = rec
-                    elif isinstance(rec, Channel):
-                        sch = schemas.get(rec.schema_id)
-                        channels[rec.id] = (rec.topic, sch.name if sch else '')
-                        out.topics.setdefault(rec.topic, [sch.name if sch else '', 0])
-                    elif isinstance(rec, Message):
-                        topic, typ = channels.get(rec.channel_id, (None, None))
-                        if topic is None:
+                for rec in StreamReader(fh, emit_chunks=True).records:
+                    if isinstance(rec, Chunk):
+                        try:
+                            inner = breakup_chunk(rec, validate_crc=True)
+                        except Exception as exc:  # noqa: BLE001 - corrupt chunk: skip it
+                            skipped += 1
+                            out.problems.append(
+                                f'{f.name}: skipped a corrupt chunk (messages {rec.message_start_time}'
+                                f'..{rec.message_end_time} ns): {type(exc).__name__}')
                             continue
-                        out.topics[topic][1] += 1
-                        if topics is None or topic in topics:
-                            out.messages.append(BagMessage(topic, typ, rec.data, rec.log_time,
-                                                           rec.publish_time))
-        except (McapError, OSError, ValueError, EOFError, KeyError) as exc:
-            out.problems.append(f'{f.name}: stopped reading at a damaged or unfinished part '
+                        for r in inner:
+                            handle(r)
+                    else:
+                        handle(rec)
+        except Exception as exc:  # noqa: BLE001 - truncated/unfinished: keep what was read
+            out.problems.append(f'{f.name}: stopped at a damaged or unfinished part '
                                 f'({type(exc).__name__}: {exc}); earlier messages kept')
-        except Exception as exc:  # noqa: BLE001 - any decoder failure: keep what was read
-            out.problems.append(f'{f.name}: {type(exc).__name__}: {exc}; earlier messages kept')
     out.messages.sort(key=lambda m: m.log_time_ns)
     out.topics = {k: (v[0], v[1]) for k, v in out.topics.items()}
     return out
+
+
+def recover_bag(src, dst) -> tuple[BagContents, Path]:
+    """Rewrite every readable message of a (possibly unfinished or damaged) bag as a clean,
+    finished rosbag2 bag at ``dst``."""
+    contents = read_bag(src)
+    with BagWriter(dst) as w:
+        for m in contents.messages:
+            if not m.type:
+                continue
+            w.write(m.topic, m.type, m.data, m.log_time_ns, m.publish_time_ns)
+    return contents, Path(dst)

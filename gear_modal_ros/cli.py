@@ -133,6 +133,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --realtime: republish the speed messages (no local pipeline)')
     r.add_argument('--no-progress', action='store_true', help='no progress bar')
 
+    rc = sub.add_parser('recover', formatter_class=_Fmt,
+                        help='rewrite a damaged or unfinished bag as a clean, finished one',
+                        description='Reads every readable message of a bag whose writer was '
+                                    'killed (or whose chunks are damaged) and writes them to a '
+                                    'new, finished rosbag2 MCAP bag.')
+    rc.add_argument('bag', type=Path, help='rosbag2 bag directory or .mcap file')
+    rc.add_argument('--out', type=Path, required=True, help='new bag directory')
+
     d = sub.add_parser('make-demo-bag', formatter_class=_Fmt,
                        help='write a synthetic turbine run as a rosbag2 MCAP bag',
                        description='Start-up, a dwell near the mode-3 combination zone, gusts '
@@ -262,6 +270,17 @@ def cmd_make_demo_bag(args) -> int:
     return 0
 
 
+def cmd_recover(args) -> int:
+    from .bag import recover_bag
+    contents, dst = recover_bag(args.bag, args.out)
+    n = len(contents.messages)
+    print(f'recovered {n} messages from {args.bag} into {dst}: ' + ', '.join(
+        f'{t} ({c})' for t, (_, c) in sorted(contents.topics.items())))
+    for p in contents.problems:
+        print(f'  note: {p}')
+    return 0 if n else 1
+
+
 def cmd_replay(args) -> int:
     from .bag import bag_files
     bag_files(args.bag)                        # clear error for a missing bag
@@ -370,7 +389,8 @@ def main(argv=None) -> int:
         if args.command == 'monitor':
             return cmd_monitor(args, rest)
         return {'sweep': cmd_sweep, 'zones': cmd_zones, 'validate': cmd_validate,
-                'replay': cmd_replay, 'make-demo-bag': cmd_make_demo_bag}[args.command](args)
+                'replay': cmd_replay, 'make-demo-bag': cmd_make_demo_bag,
+                'recover': cmd_recover}[args.command](args)
     except (ModelError, ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f'gear-modal {args.command}: error: {exc}', file=sys.stderr)
         return 2

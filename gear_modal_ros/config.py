@@ -36,6 +36,11 @@ PARAMETERS = [
     Param('speed_units', ['rpm'], 'unit per topic: ' + ', '.join(UNIT_TO_RAD_S)),
     Param('speed_ratios', [1.0], 'wheel-shaft speed per measured speed, per topic'),
     Param('speed_joint_names', [''], 'joint name per topic (sensor_msgs/JointState only)'),
+    Param('max_mesh_frequency_rad_s', 1e5, 'samples above this mesh frequency are rejected '
+          '[rad/s]', 1.0, 1e7, rebuild=True),
+    Param('max_accel_rad_s2', 1e4, 'samples implying a faster change of the mesh frequency '
+          'are rejected [rad/s^2]', 1e-3, 1e9, rebuild=True),
+    Param('allow_reversal', False, 'negative speeds are valid', rebuild=True),
     Param('disagreement_tolerance', 0.02, 'relative speed difference between sources that '
           'raises a WARN', 0.0, 1.0),
     Param('nf_warn', 1.0, 'parametric zone: NF below this', 1e-6, 100.0, rebuild=True),
@@ -52,6 +57,8 @@ PARAMETERS = [
     Param('alarm_deadband_frac', 0.01, 'WARN band around zones as a fraction of Omega', 0.0, 0.5,
           rebuild=True),
     Param('window_s', 5.0, 'speed-trend window [s]', 0.1, 600.0, rebuild=True),
+    Param('evaluate_period_s', 0.01, 'evaluate the states at most this often in sample time '
+          '[s] (every sample at or below the input rate)', 0.0, 10.0),
     Param('omega_deadband_rad_s', 1.0, 'recompute the basis when Omega moved more [rad/s]',
           0.0, 1000.0),
     Param('monitored_min_rad_s', 0.0, 'monitored range of Omega, min [rad/s]; warnings '
@@ -69,6 +76,8 @@ PARAMETERS = [
     Param('mcap_enabled', True, 'log every input and output message to a rosbag2 MCAP bag'),
     Param('mcap_max_bytes', 256 * 1024 * 1024, 'rotate MCAP files at this size [bytes]',
           65536, 2 ** 40),
+    Param('mcap_chunk_bytes', 32768, 'MCAP chunk size [bytes]: after a crash every message '
+          'older than the last completed chunk is recoverable', 1024, 64 * 1024 * 1024),
     Param('rerun_enabled', True, 'log to an .rrd file beside the bag'),
     Param('rerun_connect', '', 'also stream to a Rerun viewer at this gRPC URL '
           '(e.g. rerun+http://127.0.0.1:9876/proxy)'),
@@ -163,7 +172,10 @@ class MonitorConfig:
                                deadband_rad_s=float(v['alarm_deadband_rad_s']),
                                deadband_frac=float(v['alarm_deadband_frac']),
                                window_s=float(v['window_s']), monitored_min_rad_s=float(lo),
-                               monitored_max_rad_s=float(hi), mesh_per_shaft=mesh_per_shaft)
+                               monitored_max_rad_s=float(hi), mesh_per_shaft=mesh_per_shaft,
+                               max_omega_rad_s=float(v['max_mesh_frequency_rad_s']),
+                               max_accel_rad_s2=float(v['max_accel_rad_s2']),
+                               allow_reversal=bool(v['allow_reversal']))
         s.validate()
         return s
 

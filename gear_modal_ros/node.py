@@ -57,7 +57,7 @@ def build_pipeline(cfg: MonitorConfig, progress=False):
                            progress=progress)
     settings = cfg.prediction_settings(model.meshes[0].wheel.teeth, zmap.omega_range)
     pipe = MonitorPipeline(model, int(cfg.harmonics), zmap, settings,
-                           float(cfg.omega_deadband_rad_s))
+                           float(cfg.omega_deadband_rad_s), float(cfg.evaluate_period_s))
     return model, zmap, pipe
 
 
@@ -71,7 +71,8 @@ def open_outputs(cfg: MonitorConfig, node_name: str, run_name: str, zmap, modes,
     errors = []
     try:
         if cfg.mcap_enabled:
-            bag = BagWriter(run_dir / 'bag', max_bytes=int(cfg.mcap_max_bytes))
+            bag = BagWriter(run_dir / 'bag', max_bytes=int(cfg.mcap_max_bytes),
+                            chunk_size=int(cfg.mcap_chunk_bytes))
     except OSError as exc:
         errors.append(f'MCAP logging disabled: {exc}')
     try:
@@ -202,9 +203,17 @@ class GearModalMonitor(Node):
             self.pubs[key].publish(msg)
 
     def _input_status(self):
+        pred = self.pipe.predictor
         values = dict(self._input_counts)
-        values['rejected'] = self.pipe.predictor.rejected
+        values['rejected'] = pred.rejected
+        values.update({f'rejected_{k.replace(" ", "_")}': v for k, v in pred.rejections.items()})
+        values['reanchors_after_gap'] = self.pipe.reanchors
         level, msg = 0, 'speed sources agree'
+        if pred.last_rejected is not None:
+            t, v, why = pred.last_rejected
+            values['last_rejected_value'] = v
+            values['last_rejected_reason'] = why
+            values['last_rejected_age_s'] = self.get_clock().now().nanoseconds * 1e-9 - t
         p = self._latest.get(0)
         if len(self.sources) > 1 and p is not None:
             worst = 0.0
@@ -221,6 +230,11 @@ class GearModalMonitor(Node):
                 msg = (f'speed sources disagree by {100 * worst:.1f} % (> '
                        f'{100 * float(self.cfg.disagreement_tolerance):.1f} %); using the '
                        f'primary {self.sources[0].topic}')
+        if pred.rejected and level == 0:
+            msg = (f'{pred.rejected} speed samples rejected (last: {values["last_rejected_value"]}'
+                   f', {values["last_rejected_reason"]})')
+            recent = values['last_rejected_age_s'] < 10.0
+            level = 1 if recent else 0
         return rm.extra_status(f'{self.get_name()}: speed input', level, msg,
                                self.cfg.hardware_id, values)
 
@@ -237,6 +251,8 @@ class GearModalMonitor(Node):
                 if kind == 'sample':
                     self.pipe.add_omega(t_ns * 1e-9, payload)
                     self.out.on_omega(t_ns, payload)
+                    if not self.pipe.evaluate_due(t_ns * 1e-9):
+                        continue
                 step = self.pipe.evaluate(t_ns * 1e-9)
                 self.out.extra_statuses = [self._input_status()]
                 self._publish(self.out.on_step(t_ns, step))

@@ -85,7 +85,7 @@ class MonitorPipeline:
     """
 
     def __init__(self, model, harmonics: int, zone_map, settings: PredictionSettings,
-                 deadband_rad_s: float = 1.0):
+                 deadband_rad_s: float = 1.0, evaluate_period_s: float = 0.0):
         self.model = model
         self.wheel_teeth = model.meshes[0].wheel.teeth
         self.predictor = ResonancePredictor(zone_map, settings)
@@ -93,15 +93,34 @@ class MonitorPipeline:
         self.deadband_rad_s = float(deadband_rad_s)
         self._levels: dict[int, int] = {}
         self.last_step: PipelineStep | None = None
+        self.reanchors = 0
+        self.evaluate_period_s = float(evaluate_period_s)
+        self._last_eval_t: float | None = None
+
+    def evaluate_due(self, t_s: float) -> bool:
+        """Evaluate this sample? At most once per ``evaluate_period_s`` of sample time (the
+        same rule live and in replay, so both see the same states)."""
+        last = self._last_eval_t
+        return last is None or t_s - last >= self.evaluate_period_s or t_s < last
 
     @property
     def zone_map(self):
         return self.predictor.zone_map
 
     def add_omega(self, t_s: float, omega_rad_s: float) -> bool:
-        return self.predictor.add_speed(t_s, omega_rad_s)
+        ok = self.predictor.add_speed(t_s, omega_rad_s)
+        if ok and self.predictor.recovered_after_gap:
+            # back after an input gap: re-anchor densely, never continue from a far Omega,
+            # and do not mix the old samples into the new trend
+            self.predictor.recovered_after_gap = False
+            self.tracker.reset()
+            self.predictor.trend.clear()
+            self.predictor.trend.add(t_s, float(omega_rad_s))
+            self.reanchors += 1
+        return ok
 
     def evaluate(self, t_s: float) -> PipelineStep:
+        self._last_eval_t = t_s
         recs, overall = self.predictor.evaluate(t_s)
         changes = []
         for r in recs + [overall]:

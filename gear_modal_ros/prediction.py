@@ -53,6 +53,9 @@ class PredictionSettings:
     monitored_min_rad_s: float | None = None
     monitored_max_rad_s: float | None = None
     mesh_per_shaft: float = 1.0        # Omega / (measured shaft speed), e.g. the wheel's teeth
+    max_omega_rad_s: float = math.inf  # physical maximum of the mesh frequency
+    max_accel_rad_s2: float = math.inf  # faster changes between samples are glitches
+    allow_reversal: bool = False       # negative speeds are valid (e.g. a yaw drive)
 
     def validate(self):
         for name in ('nf_warn', 'nf_error', 'horizon_s', 'stale_s', 'window_s', 'mesh_per_shaft',
@@ -60,6 +63,10 @@ class PredictionSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f'{name} = {v!r}: must be a positive number')
+        for name in ('max_omega_rad_s', 'max_accel_rad_s2'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0):
+                raise ValueError(f'{name} = {v!r}: must be positive (inf for no limit)')
         for name in ('clear_s', 'deadband_rad_s', 'deadband_frac'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -139,18 +146,83 @@ class ResonancePredictor:
         self.trend = SpeedTrend(self.settings.window_s)
         self.last_valid_t: float | None = None
         self.rejected = 0
+        self.rejections: dict[str, int] = {}
+        self.last_rejected: tuple | None = None
+        self.recovered_after_gap = False
+        self._last_accepted: tuple | None = None
+        self._pending_jump: list = []
+        self.accepted_jumps = 0
         self.last_trend: Trend | None = None
         self._near: set[int] = set()            # zones whose alarm band is set (by index)
         self._level: dict[int, Level] = {}
         self._lower_since: dict[int, float | None] = {}
 
     # --- input
-    def add_speed(self, t_s: float, omega_rad_s: float) -> bool:
-        ok = (isinstance(omega_rad_s, (int, float)) and math.isfinite(omega_rad_s)
-              and omega_rad_s >= 0 and math.isfinite(t_s))
-        if not ok or not self.trend.add(t_s, omega_rad_s):
-            self.rejected += 1
+    def check_sample(self, t_s, omega_rad_s) -> str | None:
+        """Why a sample is unusable (None if it is fine): not finite, negative (unless
+        reversal is allowed), above the physical maximum, or a jump faster than the maximum
+        acceleration from the newest accepted sample."""
+        s = self.settings
+        if isinstance(omega_rad_s, bool) or not isinstance(omega_rad_s, (int, float)):
+            return 'not a number'
+        if not math.isfinite(omega_rad_s):
+            return 'not finite'
+        if not (isinstance(t_s, (int, float)) and math.isfinite(t_s)):
+            return 'bad timestamp'
+        if omega_rad_s < 0 and not s.allow_reversal:
+            return 'negative'
+        if abs(omega_rad_s) > s.max_omega_rad_s:
+            return 'above maximum'
+        last = self._last_accepted
+        if last is not None and math.isfinite(s.max_accel_rad_s2):
+            dt = abs(t_s - last[0])
+            if dt > 0 and abs(omega_rad_s - last[1]) / dt > s.max_accel_rad_s2 and dt < s.stale_s:
+                return 'jump'
+        return None
+
+    JUMP_CONFIRM = 5        # consistent samples that make a jump a new level (sensor swap)
+
+    def _confirm_jump(self, t_s: float, omega: float) -> bool:
+        """A jump repeated by JUMP_CONFIRM mutually consistent samples is real (a sensor swap,
+        a restart at speed): accept the new level and have the tracker re-anchor."""
+        p = self._pending_jump
+        if p:
+            dt = t_s - p[-1][0]
+            if dt <= 0 or abs(omega - p[-1][1]) / dt > self.settings.max_accel_rad_s2:
+                p.clear()
+        p.append((t_s, omega))
+        if len(p) < self.JUMP_CONFIRM:
             return False
+        self.trend.clear()
+        for t, w in p:
+            self.trend.add(t, w)
+        self._last_accepted = p[-1]
+        self.last_valid_t = max(self.last_valid_t or t_s, t_s)
+        self.recovered_after_gap = True
+        self.accepted_jumps += 1
+        p.clear()
+        return True
+
+    def add_speed(self, t_s: float, omega_rad_s: float) -> bool:
+        """Feed a sample; invalid ones are counted by reason (``rejections``), kept in
+        ``last_rejected`` and change nothing. Out-of-order and duplicate times are absorbed by
+        the trend window (the newest value wins a duplicate)."""
+        why = self.check_sample(t_s, omega_rad_s)
+        if why == 'jump' and self._confirm_jump(t_s, float(omega_rad_s)):
+            return True
+        if why is None:
+            self._pending_jump.clear()
+            if not self.trend.add(t_s, float(omega_rad_s)):
+                why = 'too old'
+        if why is not None:
+            self.rejected += 1
+            self.rejections[why] = self.rejections.get(why, 0) + 1
+            self.last_rejected = (t_s, omega_rad_s, why)
+            return False
+        if self.last_valid_t is not None and t_s - self.last_valid_t > self.settings.stale_s:
+            self.recovered_after_gap = True       # the pipeline re-anchors the tracker
+        if self._last_accepted is None or t_s >= self._last_accepted[0]:
+            self._last_accepted = (t_s, float(omega_rad_s))
         self.last_valid_t = t_s if self.last_valid_t is None else max(self.last_valid_t, t_s)
         return True
 

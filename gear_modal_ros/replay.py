@@ -117,9 +117,11 @@ def replay(bag_path, cfg: MonitorConfig, out_dir, topic: str | None = None,
             omega = src.mesh_frequency(value, pipe.wheel_teeth)
             pipe.add_omega(t_ns * 1e-9, omega)
             out.on_omega(t_ns, omega)
-            step(t_ns)
             res.samples += 1
             last_ns = t_ns
+            if not pipe.evaluate_due(t_ns * 1e-9):
+                continue
+            step(t_ns)
             om = pipe.basis_due()
             if om is not None:
                 out.on_basis(t_ns, pipe.update_basis(om))

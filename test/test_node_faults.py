@@ -1,0 +1,155 @@
+"""The live node under faults: bad samples, bad parameter changes, unwritable/full log storage."""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import yaml
+
+from conftest import ROOT
+from rosbag_check import level_of
+
+
+class LiveNode:
+    def __init__(self, tmp_path, output_dir, domain_offset, extra=None):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Float64
+        from test_node import params
+        pfile = params(tmp_path)
+        p = yaml.safe_load(pfile.read_text())
+        p['gear_modal_monitor']['ros__parameters'].update(
+            {'output_dir': str(output_dir), 'max_mesh_frequency_rad_s': 2500.0,
+             'max_accel_rad_s2': 500.0, **(extra or {})})
+        pfile.write_text(yaml.safe_dump(p))
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                   ROS_DOMAIN_ID=str((os.getpid() + domain_offset) % 90 + 5))
+        os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+        self.log = open(tmp_path / f'node{domain_offset}.log', 'w')
+        self.proc = subprocess.Popen([sys.executable, '-m', 'gear_modal_ros.cli', 'monitor',
+                                      '--params', str(pfile)], cwd=ROOT, env=env,
+                                     stdout=self.log, stderr=subprocess.STDOUT)
+        rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node('gm_fault_driver')
+        self.diags = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append,
+                                      QoSProfile(depth=200,
+                                                 reliability=ReliabilityPolicy.RELIABLE))
+        self.pub = self.node.create_publisher(Float64, '/test/speed', qos_profile_sensor_data)
+        self.Float64 = Float64
+        threading.Thread(target=lambda: rclpy.spin(self.node), daemon=True).start()
+        t0 = time.monotonic()
+        while self.pub.get_subscription_count() == 0:
+            assert self.proc.poll() is None, open(self.log.name).read()
+            assert time.monotonic() - t0 < 120
+            time.sleep(0.1)
+        time.sleep(0.3)
+
+    def send(self, values, dt=0.02):
+        for v in values:
+            self.pub.publish(self.Float64(data=float(v)))
+            time.sleep(dt)
+
+    def status(self, suffix):
+        for m in reversed(self.diags):
+            for s in m.status:
+                if s.name.endswith(suffix):
+                    return s, {kv.key: kv.value for kv in s.values}
+        return None, None
+
+    def set_params(self, **kw):
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        cli = self.node.create_client(SetParameters, '/gear_modal_monitor/set_parameters')
+        assert cli.wait_for_service(timeout_sec=10)
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                for k, v in kw.items()])
+        fut = cli.call_async(req)
+        t0 = time.monotonic()
+        while not fut.done() and time.monotonic() - t0 < 10:
+            time.sleep(0.02)
+        return fut.result().results
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        self.log.close()
+
+
+def test_bad_samples_params_and_unwritable_logs(tmp_path):
+    live = LiveNode(tmp_path, '/proc/gear_modal_cannot_write_here', 11)
+    try:
+        live.send([600.0] * 50)
+        s3, kv3 = live.status('mode 3 (399 Hz)')
+        assert s3 is not None and level_of(s3) == 0
+        live.send([float('nan'), -20.0, 1e9, float('inf'), 5000.0] + [600.0] * 30)
+        s, kv = live.status('speed input')
+        assert int(kv['rejected']) == 5
+        assert int(kv['rejected_not_finite']) == 2 and int(kv['rejected_negative']) == 1
+        assert int(kv['rejected_above_maximum']) == 2
+        assert kv['last_rejected_reason'] == 'above maximum'
+        assert 'speed samples rejected' in s.message and level_of(s) == 1
+        s3, kv3 = live.status('mode 3 (399 Hz)')
+        assert level_of(s3) == 0 and abs(float(kv3['omega_rad_s']) - 600.0) < 1e-6
+        # logging could not start: reported, monitoring goes on
+        s, kv = live.status(': logging')
+        assert s is not None and 'disabled' in s.message and level_of(s) == 1
+        # parameter changes: invalid ones rejected with a reason, the node keeps its model
+        res = live.set_params(nf_error=5.0)
+        assert not res[0].successful and 'nf_error' in res[0].reason
+        res = live.set_params(model_file='/nonexistent/model.yaml')
+        assert not res[0].successful and 'not found' in res[0].reason
+        res = live.set_params(harmonics=100)
+        assert not res[0].successful
+        bad = tmp_path / 'bad_model.yaml'
+        bad.write_text((ROOT / 'config' / 'paper_case.yaml').read_text().replace(
+            'inertia_kg_m2: 55.28', 'inertia_kg_m2: -1'))
+        res = live.set_params(model_file=str(bad))
+        assert not res[0].successful and 'must be positive' in res[0].reason
+        res = live.set_params(horizon_s=10.0)                   # valid: rebuilds in service
+        assert res[0].successful
+        n0 = len(live.diags)
+        live.send([600.0] * 40)
+        assert live.proc.poll() is None and len(live.diags) > n0
+        s3, _ = live.status('mode 3 (399 Hz)')
+        assert level_of(s3) == 0
+    finally:
+        live.close()
+    assert live.proc.returncode == 0                            # SIGTERM: clean exit
+
+
+def test_disk_full_keeps_monitoring(tmp_path):
+    mnt = tmp_path / 'tiny'
+    mnt.mkdir()
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=160k', 'tmpfs', str(mnt)],
+                       capture_output=True)
+    if r.returncode != 0:
+        pytest.skip('cannot mount a small tmpfs here (needs root)')
+    try:
+        live = LiveNode(tmp_path, mnt, 23, extra={'mcap_chunk_bytes': 2048,
+                                                  'diagnostics_period_s': 0.05})
+        try:
+            live.send([600.0 + 0.01 * i for i in range(600)], dt=0.01)
+            s, kv = live.status(': logging')
+            assert s is not None and 'failed' in s.message and level_of(s) == 1
+            n0 = len(live.diags)
+            live.send([610.0] * 150)
+            assert live.proc.poll() is None and len(live.diags) > n0
+            s3, kv3 = live.status('mode 3 (399 Hz)')
+            assert abs(float(kv3['omega_rad_s']) - 610.0) < 1.0
+        finally:
+            live.close()
+    finally:
+        subprocess.run(['umount', '-l', str(mnt)])
