@@ -23,6 +23,7 @@ gear_modal_monitor:
     alarm_deadband_frac: 0.01
     window_s: 5.0
     evaluate_period_s: 0.01            # evaluate states at most at 100 Hz of sample time
+    basis_period_s: 0.1                # recompute the basis at most at 10 Hz
     omega_deadband_rad_s: 2.0
     monitored_min_rad_s: 500.0          # below: the 3216 Hz mode is frequency-modulated
     monitored_max_rad_s: 1500.0

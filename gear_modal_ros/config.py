@@ -59,6 +59,8 @@ PARAMETERS = [
     Param('window_s', 5.0, 'speed-trend window [s]', 0.1, 600.0, rebuild=True),
     Param('evaluate_period_s', 0.01, 'evaluate the states at most this often in sample time '
           '[s] (every sample at or below the input rate)', 0.0, 10.0),
+    Param('basis_period_s', 0.1, 'recompute the basis at most this often in sample time [s]',
+          0.0, 60.0),
     Param('omega_deadband_rad_s', 1.0, 'recompute the basis when Omega moved more [rad/s]',
           0.0, 1000.0),
     Param('monitored_min_rad_s', 0.0, 'monitored range of Omega, min [rad/s]; warnings '

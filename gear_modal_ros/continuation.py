@@ -6,22 +6,25 @@ starting solutions and small steps. :class:`ContinuationTracker` instead
 
 - predicts with the exact derivative d lambda/d Omega = l^H (dA_hat/dOmega) r / (l^H r), so one
   starting solution suffices and the sweep may run in either direction or jump about;
-- assigns one-to-one (Hungarian assignment, no two tracks on one eigenvalue or one family) on a
-  cost that combines the prediction error with eigenvector similarity (content of the labelled
-  time-invariant mode in the k = 0 block), so a mode keeps its identity through veering: mode 3
-  stays the mode whose stationary part is the 399 Hz shape while its +2 harmonic exchanges
-  energy with mode 5 near w3 + 2 Omega = w5;
+- assigns one-to-one (Hungarian assignment, no two labels on one eigenpair or one family) with
+  the cost of :func:`basis.select_basis`: eigenvector similarity (content of the labelled
+  time-invariant mode in the k = 0 block) and distance from the time-invariant eigenvalue, the
+  Taylor prediction breaking ties. The labelled result is therefore a function of Omega alone:
+  sweeps up, down or shuffled agree, and a mode keeps its identity through veering (mode 3 stays
+  the mode whose stationary part is the 399 Hz shape while its +2 harmonic exchanges energy with
+  mode 5 near w3 + 2 Omega = w5);
+- between nearby Omegas corrects the tracked eigenpairs with the structured solver of
+  :mod:`incremental` instead of a dense solve, with the same result (see ``_incremental``);
 - reports every veering it passes (modes, harmonic, Omega) where the families interact.
 
 The tracker's state (last basis, Omega, derivative) is what the ROS node updates as speed changes.
 """
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from collections import Counter
 
 from .basis import BasisSolution, ModeReferences, basis_from_spectrum, content_scores, select_basis
 from .hill import HillSpectrum, hyper_matrix_static, solve_dense

@@ -35,6 +35,7 @@ from .pipeline import MonitorPipeline, extract_speed
 from .zones import zone_map_for
 
 TICK_S = 0.25
+MAX_BACKLOG = 2000          # queued samples (2 s at 1 kHz) before the input is shed
 
 
 def message_class(type_name: str):
@@ -57,7 +58,8 @@ def build_pipeline(cfg: MonitorConfig, progress=False):
                            progress=progress)
     settings = cfg.prediction_settings(model.meshes[0].wheel.teeth, zmap.omega_range)
     pipe = MonitorPipeline(model, int(cfg.harmonics), zmap, settings,
-                           float(cfg.omega_deadband_rad_s), float(cfg.evaluate_period_s))
+                           float(cfg.omega_deadband_rad_s), float(cfg.evaluate_period_s),
+                           float(cfg.basis_period_s))
     return model, zmap, pipe
 
 
@@ -124,7 +126,7 @@ class GearModalMonitor(Node):
         self._queue: queue.Queue = queue.Queue()
         self._latest: dict[int, tuple[int, float]] = {}
         self._last_sample_ns = None
-        self._input_counts = {'accepted': 0, 'rejected': 0, 'undecodable': 0}
+        self._input_counts = {'undecodable': 0, 'dropped_overload': 0}
         self.subs = []
         for i, src in enumerate(self.sources):
             cls = message_class(src.msg_type)
@@ -164,6 +166,10 @@ class GearModalMonitor(Node):
         self._latest[i] = (t_ns, omega)
         if i == 0:
             self._last_sample_ns = t_ns
+            if self._queue.qsize() >= MAX_BACKLOG:
+                # overload: bound the memory; the sample is in the MCAP log, not in the trend
+                self._input_counts['dropped_overload'] += 1
+                return
             self._queue.put(('sample', t_ns, omega))
 
     def _on_tick(self):
@@ -230,6 +236,10 @@ class GearModalMonitor(Node):
                 msg = (f'speed sources disagree by {100 * worst:.1f} % (> '
                        f'{100 * float(self.cfg.disagreement_tolerance):.1f} %); using the '
                        f'primary {self.sources[0].topic}')
+        if self._input_counts['dropped_overload'] and level == 0:
+            level = 1
+            msg = (f'overloaded: {self._input_counts["dropped_overload"]} samples not '
+                   'processed (logged only)')
         if pred.rejected and level == 0:
             msg = (f'{pred.rejected} speed samples rejected (last: {values["last_rejected_value"]}'
                    f', {values["last_rejected_reason"]})')
@@ -250,9 +260,9 @@ class GearModalMonitor(Node):
                     continue
                 if kind == 'sample':
                     self.pipe.add_omega(t_ns * 1e-9, payload)
-                    self.out.on_omega(t_ns, payload)
                     if not self.pipe.evaluate_due(t_ns * 1e-9):
                         continue
+                    self.out.on_omega(t_ns, payload)      # viewer log at the evaluation rate
                 step = self.pipe.evaluate(t_ns * 1e-9)
                 self.out.extra_statuses = [self._input_status()]
                 self._publish(self.out.on_step(t_ns, step))
@@ -260,9 +270,9 @@ class GearModalMonitor(Node):
                     if c.old != -1 or c.new != 0:
                         self.get_logger().info(f'{c.label}: level {c.old} -> {c.new}: '
                                                f'{c.message}')
-                om = self.pipe.basis_due() if self._queue.empty() else None
+                om = self.pipe.basis_due(t_ns * 1e-9) if self._queue.empty() else None
                 if om is not None:
-                    basis = self.pipe.update_basis(om)
+                    basis = self.pipe.update_basis(om, t_ns * 1e-9)
                     self._publish(self.out.on_basis(t_ns, basis))
             except Exception as exc:  # noqa: BLE001 - keep monitoring, say what happened
                 self.get_logger().error(f'worker: {type(exc).__name__}: {exc}')

@@ -85,7 +85,8 @@ class MonitorPipeline:
     """
 
     def __init__(self, model, harmonics: int, zone_map, settings: PredictionSettings,
-                 deadband_rad_s: float = 1.0, evaluate_period_s: float = 0.0):
+                 deadband_rad_s: float = 1.0, evaluate_period_s: float = 0.0,
+                 basis_period_s: float = 0.0):
         self.model = model
         self.wheel_teeth = model.meshes[0].wheel.teeth
         self.predictor = ResonancePredictor(zone_map, settings)
@@ -95,6 +96,8 @@ class MonitorPipeline:
         self.last_step: PipelineStep | None = None
         self.reanchors = 0
         self.evaluate_period_s = float(evaluate_period_s)
+        self.basis_period_s = float(basis_period_s)
+        self._last_basis_t: float | None = None
         self._last_eval_t: float | None = None
 
     def evaluate_due(self, t_s: float) -> bool:
@@ -136,8 +139,12 @@ class MonitorPipeline:
         est = self.predictor.last_trend           # from the last evaluate()
         return None if est is None else est.omega_rad_s
 
-    def basis_due(self) -> float | None:
-        """Omega to recompute the basis at, or None while within the deadband."""
+    def basis_due(self, t_s: float | None = None) -> float | None:
+        """Omega to recompute the basis at, or None while within the deadband (or, given the
+        sample time ``t_s``, sooner than ``basis_period_s`` after the last update)."""
+        if (t_s is not None and self._last_basis_t is not None
+                and 0 <= t_s - self._last_basis_t < self.basis_period_s):
+            return None
         om = self.smoothed_omega()
         if om is None or om <= 0:
             return None
@@ -146,8 +153,9 @@ class MonitorPipeline:
             return om
         return None
 
-    def update_basis(self, omega_rad_s: float):
+    def update_basis(self, omega_rad_s: float, t_s: float | None = None):
         """Heavy step: continuation update of the basis (re-anchors itself on big jumps)."""
+        self._last_basis_t = t_s
         return self.tracker.update(omega_rad_s)
 
 

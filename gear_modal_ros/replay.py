@@ -116,15 +116,15 @@ def replay(bag_path, cfg: MonitorConfig, out_dir, topic: str | None = None,
             t_ns = m.log_time_ns
             omega = src.mesh_frequency(value, pipe.wheel_teeth)
             pipe.add_omega(t_ns * 1e-9, omega)
-            out.on_omega(t_ns, omega)
             res.samples += 1
             last_ns = t_ns
             if not pipe.evaluate_due(t_ns * 1e-9):
                 continue
+            out.on_omega(t_ns, omega)
             step(t_ns)
-            om = pipe.basis_due()
+            om = pipe.basis_due(t_ns * 1e-9)
             if om is not None:
-                out.on_basis(t_ns, pipe.update_basis(om))
+                out.on_basis(t_ns, pipe.update_basis(om, t_ns * 1e-9))
         if last_ns is not None:
             stale_check(2 ** 62)
     finally:

@@ -153,3 +153,24 @@ def test_disk_full_keeps_monitoring(tmp_path):
             live.close()
     finally:
         subprocess.run(['umount', '-l', str(mnt)])
+
+
+def test_sigterm_finishes_the_bag(tmp_path):
+    from rosbag_check import mcap_summary, rosbags_messages
+    live = LiveNode(tmp_path, tmp_path / 'out', 31)
+    try:
+        live.send([650.0 + 0.5 * i for i in range(60)])
+    finally:
+        live.close()                                            # SIGTERM
+    assert live.proc.returncode == 0
+    run = next((tmp_path / 'out').glob('gear_modal_*'))
+    f = next((run / 'bag').glob('*.mcap'))
+    header, chans, counts, meta = mcap_summary(f)              # needs a finished file
+    msgs, _ = rosbags_messages(run / 'bag')
+    assert counts['/test/speed'] == len(msgs['/test/speed']) >= 55
+    assert meta and meta[0].name == 'rosbag2'
+    rrd = next(run.glob('*.rrd'))
+    from pathlib import Path
+    r = subprocess.run([str(Path(sys.executable).parent / 'rerun'), 'rrd', 'verify', str(rrd)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
