@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='output path without suffix: writes OUT.csv and OUT.npz')
     s.add_argument('--plot', type=Path, default=None, metavar='DIR',
                    help='also write PNG figures (Campbell, NF maps, mode shapes, Hill spectrum, '
-                        'quasi-static frequencies) into DIR')
+                        'quasi-static frequencies, fundamental frequencies vs n) into DIR')
     s.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     z = sub.add_parser('zones', formatter_class=_Fmt,

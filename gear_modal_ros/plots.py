@@ -172,7 +172,7 @@ def write_sweep_figures(result: SweepResult, reduction, basis_nominal: BasisSolu
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / 'campbell.png', out / 'nf_map.png', out / 'mode_shapes.png',
-             out / 'hill_spectrum.png', out / 'quasi_static.png']
+             out / 'hill_spectrum.png', out / 'quasi_static.png', out / 'fundamental_change.png']
     campbell(result, paths[0])
     nf_maps(result, paths[1])
     mode_shapes(basis_nominal, paths[2], dof_names)
@@ -183,4 +183,25 @@ def write_sweep_figures(result: SweepResult, reduction, basis_nominal: BasisSolu
     th = np.linspace(0, 2 * np.pi, 721)
     quasi_static(th, {n: quasi_static_frequencies(reduction, n, th) for n in (1, result.n)},
                  paths[4])
+    from .validation import fundamental_change
+    ns = list(range(1, max(result.n, 2) + 1))
+    change, _ = fundamental_change(reduction, ns, basis_nominal.omega_rad_s)
+    fundamental(ns, change, basis_nominal.omega_rad_s, paths[5])
     return paths
+
+
+def fundamental(ns, change_pct, omega_rad_s, path):
+    """Fig. 10 counterpart: change of the fundamental frequencies with n at one Omega."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for i, lab in zip(range(0, change_pct.shape[1], 2), ('modes 3-4', 'modes 5-6', 'modes 7-8',
+                                                         'modes 9-10', 'modes 11-12')):
+        ax.plot(ns, change_pct[:, i], 'o-', label=lab)
+    ax.set_xlabel('number of harmonics n')
+    ax.set_ylabel('change vs n = 0 [%]')
+    ax.set_title(f'Fundamental frequencies at Omega = {omega_rad_s:.2f} rad/s (Fig. 10)')
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -15,6 +15,7 @@ A default blueprint with these views is stored in the recording (``save(..., def
 """
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -62,8 +63,15 @@ class RerunLogger:
             self.rec.connect_grpc(connect_url, default_blueprint=blueprint(self.modes))
         self._styled = False
         self.closed = False
+        self._flushed = time.monotonic()
+
+    FLUSH_EVERY_S = 1.0       # the SDK's batcher otherwise holds ~100 MiB per 10 min of logs
 
     def _time(self, t_ns: int, omega: float | None = None):
+        now = time.monotonic()
+        if now - self._flushed > self.FLUSH_EVERY_S:
+            self._flushed = now
+            self.rec.flush()
         self.rec.set_time('time', timestamp=np.datetime64(int(t_ns), 'ns'))
         if omega is not None:
             self.rec.set_time('mesh_frequency', sequence=int(round(omega * 1000)))

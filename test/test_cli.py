@@ -31,7 +31,8 @@ def test_sweep_writes_csv_npz_and_figures(tmp_path):
     np.testing.assert_allclose(nf, data['nf'][:, 2, 5], rtol=1e-5)
     assert abs(f - 399).max() < 5
     assert 'w3 + 2 Omega = w5' in r.stdout
-    for name in ('campbell', 'nf_map', 'mode_shapes', 'hill_spectrum', 'quasi_static'):
+    for name in ('campbell', 'nf_map', 'mode_shapes', 'hill_spectrum', 'quasi_static',
+                 'fundamental_change'):
         png = tmp_path / 'plots' / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
 
