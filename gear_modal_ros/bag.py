@@ -158,7 +158,6 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._seq = 0
         self.closed = False
-        self.error: str | None = None
         self._open_next()
         self._write_metadata()          # a killed writer still leaves a listing of its files
 

@@ -434,8 +434,6 @@ def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None 
                     np.abs(cmat).max(), 1.0):
                 _fail(dm.loc('matrix_N_m_s_per_rad'), 'must be symmetric positive semi-definite')
         dm.done()
-        if dkind == 'none':
-            dkind, dparams = 'stiffness_proportional', {'beta_s': 0.0}
     if dkind == 'none':
         dkind, dparams = 'stiffness_proportional', {'beta_s': 0.0}
 

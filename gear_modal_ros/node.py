@@ -109,6 +109,7 @@ class GearModalMonitor(Node):
         self.out, self.run_dir = open_outputs(self.cfg, self.get_name(), run_name, self.zmap,
                                               self.zmap.modes, rpm_factor,
                                               self.get_namespace())
+        self.out.extra_statuses = lambda: [self._input_status()]
         for e in self.out.log_errors:
             self.get_logger().error(e)
         self.get_logger().info(f'logging to {self.run_dir}')
@@ -264,7 +265,6 @@ class GearModalMonitor(Node):
                         continue
                     self.out.on_omega(t_ns, payload)      # viewer log at the evaluation rate
                 step = self.pipe.evaluate(t_ns * 1e-9)
-                self.out.extra_statuses = [self._input_status()]
                 self._publish(self.out.on_step(t_ns, step))
                 for c in step.changes:
                     if c.old != -1 or c.new != 0:

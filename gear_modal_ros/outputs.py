@@ -34,7 +34,8 @@ class MonitorOutputs:
         }
         self._last_diag_ns: int | None = None
         self.log_errors: list[str] = []
-        self.extra_statuses: list = []     # appended to each diagnostics message (input health)
+        # callable returning extra statuses (input health), built only when diagnostics go out
+        self.extra_statuses = None
 
     def log_input(self, topic: str, type_name: str, data: bytes, t_ns: int):
         self._bag_write(topic, type_name, data, t_ns, reliable=False)
@@ -63,7 +64,8 @@ class MonitorOutputs:
             self._last_diag_ns = t_ns
             diag = rm.diagnostic_array(step.records, step.overall, self.node_name,
                                        self.hardware_id, t_ns)
-            diag.status.extend(self.extra_statuses)
+            if self.extra_statuses is not None:
+                diag.status.extend(self.extra_statuses())
             if self.log_errors:
                 diag.status.append(rm.extra_status(f'{self.node_name}: logging', 1,
                                                    self.log_errors[-1], self.hardware_id,
