@@ -18,6 +18,7 @@ setup(
     install_requires=[
         'numpy>=1.24',
         'scipy>=1.10',
+        'numba>=0.60',
         'PyYAML>=6.0',
         'matplotlib>=3.7',
         'tqdm>=4.60',

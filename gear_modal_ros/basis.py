@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.optimize import linear_sum_assignment
 
 from .hill import HillSpectrum, harmonic_indices, solve_dense
@@ -248,38 +249,104 @@ class BasisSolution:
         return np.einsum('tk,kij->tij', self.phase_factors(t_s), self.left_layers)
 
 
+@njit(cache=True)
+def _assemble(vec, left, n, basis, refs_left, layers, col0):
+    """Normalise the selected elastic eigenvectors and write them into ``layers``.
+
+    vec, left : (L, 2n+1, 2Ne) right/left harmonic blocks (left may have zero rows: no
+    derivative); basis : (N, Ne) orthonormal elastic basis E; refs_left : (2Ne, 2Ne) phi_j.
+    Column col0 + j of layers (2n+1, 2N, *) gets r_j in full-DOF state coordinates with
+    ||r_(j,0)|| = 1 and the largest displacement entry of r_(j,0) real positive.
+    Returns d lambda / d Omega (L,) (Section 2.3), NF (L, 2n+1) (Eq. 23) and the content of
+    label j in the k = 0 block of eigenpair j (L,).
+    """
+    L, R, s = vec.shape
+    nd, ne = basis.shape
+    dl = np.full(L, np.nan + 0j)
+    nf = np.empty((L, R))
+    score = np.empty(L)
+    for j in range(L):
+        # pivot: largest displacement entry of r_0
+        best, ip, n0, energy = -1.0, 0, 0.0, 0.0
+        for i in range(s):
+            a = vec[j, n, i]
+            m = a.real * a.real + a.imag * a.imag
+            n0 += m
+            if i < ne and m > best:
+                best, ip = m, i
+        piv = vec[j, n, ip]
+        scale = (abs(piv) / piv) / np.sqrt(n0) if n0 > 0 else 1.0 + 0j
+        num, den = 0j, 0j
+        for r in range(R):
+            nr = 0.0
+            for i in range(s):
+                a = vec[j, r, i]
+                nr += a.real * a.real + a.imag * a.imag
+            energy += nr
+            nf[j, r] = np.sqrt(n0 / nr) if nr > 0 else np.inf
+            for d in range(nd):
+                u, v = 0j, 0j
+                for e in range(ne):
+                    u += basis[d, e] * vec[j, r, e]
+                    v += basis[d, e] * vec[j, r, ne + e]
+                layers[r, d, col0 + j] = u * scale
+                layers[r, nd + d, col0 + j] = v * scale
+            if left.shape[0]:
+                for i in range(s):
+                    c = np.conj(left[j, r, i]) * vec[j, r, i]
+                    num += c * (-1j * (r - n))
+                    den += c
+        nf[j, n] = 1.0
+        if left.shape[0] and den != 0:
+            dl[j] = num / den
+        a0 = 0j
+        for i in range(s):
+            a0 += np.conj(refs_left[i, j]) * vec[j, n, i]
+        score[j] = (a0.real * a0.real + a0.imag * a0.imag) / energy if energy > 0 else 0.0
+    return dl, nf, score
+
+
 def basis_from_spectrum(spectrum: HillSpectrum, reduction: ElasticReduction,
                         refs: ModeReferences, sel: np.ndarray,
                         scores: np.ndarray | None = None) -> BasisSolution:
-    """Assemble the full-DOF :class:`BasisSolution` from selected elastic eigenpairs."""
+    """Assemble the full-DOF :class:`BasisSolution` from selected elastic eigenpairs
+    (``scores``: the label contents if already known; computed otherwise)."""
     n, om = spectrum.n, spectrum.omega_rad_s
     ndof, p = reduction.system.ndof, reduction.n_rigid
-    ne = reduction.n_elastic
-    vec = spectrum.right[sel]                                   # (s, 2n+1, 2Ne)
-    b0 = vec[:, n, :]
-    # normalise ||r_0|| = 1 and make the largest displacement entry of r_0 real positive
-    disp = b0[:, :ne]
-    piv = disp[np.arange(len(sel)), np.argmax(np.abs(disp), axis=1)]
-    scale = (np.abs(piv) / piv) / np.linalg.norm(b0, axis=1)
-    vec = vec * scale[:, None, None]
-    full = reduction.to_full_state(vec)                         # (s, 2n+1, 2N)
-    nm = 2 * ndof
-    layers = np.zeros((2 * n + 1, nm, nm), dtype=complex)
-    jordan = []
-    for r in range(p):
-        phi = reduction.rigid[:, r] / np.linalg.norm(reduction.rigid[:, r])
-        phi = phi * np.sign(phi[np.argmax(np.abs(phi))])
-        layers[n, :ndof, 2 * r] = phi
-        layers[n, ndof:, 2 * r + 1] = phi
-        jordan.append((2 * r, 2 * r + 1))
-    layers[:, :, 2 * p:] = full.transpose(1, 2, 0)
+    sel = np.asarray(sel)
+    vec = np.ascontiguousarray(spectrum.right[sel])                 # (s, 2n+1, 2Ne)
+    left = (np.ascontiguousarray(spectrum.left[sel]) if spectrum.left is not None
+            else np.zeros((0,) + vec.shape[1:], dtype=complex))
+    layers, nf_rigid, jordan = _rigid_part(reduction, n)
+    dl_el, nf_el, sc = _assemble(vec, left, n, reduction.basis, refs.left, layers, 2 * p)
     lam = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.eigenvalues[sel]])
-    if spectrum.left is not None:
-        dl = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.derivative(sel)])
-    else:
-        dl = np.full(2 * p + len(sel), np.nan + 0j)
+    dl = np.concatenate([np.zeros(2 * p, dtype=complex), dl_el])
+    if spectrum.left is None:
+        dl[:] = np.nan
     ref_hz = np.concatenate([np.zeros(2 * p), refs.eigenvalues.imag / (2 * np.pi)])
-    return BasisSolution(om, n, lam, layers, dl, ndof, jordan, ref_hz, np.asarray(sel), scores)
+    return BasisSolution(om, n, lam, layers, dl, ndof, list(jordan), ref_hz, sel,
+                         sc if scores is None else scores, _nf=np.concatenate([nf_rigid, nf_el]))
+
+
+def _rigid_part(reduction: ElasticReduction, n: int):
+    """Layers (2n+1, 2N, 2N) holding only the rigid chains (r_1 = [phi; 0], r_2 = [0; phi],
+    k = 0), their NF rows and the Jordan pairs; cached per reduction and n."""
+    cache = reduction.__dict__.setdefault('_rigid_layers', {})
+    if n not in cache:
+        ndof, p = reduction.system.ndof, reduction.n_rigid
+        layers = np.zeros((2 * n + 1, 2 * ndof, 2 * ndof), dtype=complex)
+        nf = np.full((2 * p, 2 * n + 1), np.inf)
+        nf[:, n] = 1.0
+        jordan = []
+        for r in range(p):
+            phi = reduction.rigid[:, r] / np.linalg.norm(reduction.rigid[:, r])
+            phi = phi * np.sign(phi[np.argmax(np.abs(phi))])
+            layers[n, :ndof, 2 * r] = phi
+            layers[n, ndof:, 2 * r + 1] = phi
+            jordan.append((2 * r, 2 * r + 1))
+        cache[n] = (layers, nf, tuple(jordan))
+    layers, nf, jordan = cache[n]
+    return layers.copy(), nf, jordan
 
 
 def solve_basis(reduction: ElasticReduction, n: int, omega_rad_s: float,

@@ -25,6 +25,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .basis import (BasisSolution, ModeReferences, basis_from_spectrum, content_scores,
                     same_family, select_basis)
@@ -102,17 +103,85 @@ def _shared_pairs(lam: np.ndarray, x: np.ndarray, om: float) -> list:
     lambda_a + i m Omega and x_c ~ x_a shifted by m). Deliberately loose (within 1e-2 Omega,
     overlap > 0.5: truncated members are not exactly congruent at small n), so a corrector that
     slid onto another track's family is always caught; the caller then goes dense."""
-    d = lam[None, :] - lam[:, None]
-    m = np.rint(d.imag / om).astype(int)
-    near = (np.abs(d - 1j * m * om) < 1e-2 * om) & (m != 0)
+    return [tuple(p) for p in _shared_pairs_kernel(np.ascontiguousarray(lam),
+                                                   np.ascontiguousarray(x), float(om))]
+
+
+@njit(cache=True)
+def _abs2(z):
+    return z.real * z.real + z.imag * z.imag
+
+
+@njit(cache=True)
+def _shared_pairs_kernel(lam, x, om):
+    L, R, s = x.shape
     out = []
-    for a, c in zip(*np.nonzero(near)):
-        if a > c:
-            continue
-        va, vc = _shift(x[a], int(m[a, c])), x[c]
-        ov = abs(np.vdot(va, vc)) / (np.linalg.norm(va) * np.linalg.norm(vc) + 1e-300)
-        if ov > 0.5:
-            out.append((int(a), int(c)))
+    for a in range(L):
+        for c in range(a + 1, L):
+            d = lam[c] - lam[a]
+            m = int(np.rint(d.imag / om))
+            if m == 0 or not abs(d - 1j * m * om) < 1e-2 * om:
+                continue
+            # overlap of member m of a (v'_k = v_(k+m), zero-filled) with c
+            dot, nv, nc = 0j, 0.0, 0.0
+            for k in range(R):
+                for i in range(s):
+                    nc += _abs2(x[c, k, i])
+                    if 0 <= k + m < R:
+                        va = x[a, k + m, i]
+                        nv += _abs2(va)
+                        dot += np.conj(va) * x[c, k, i]
+            if abs(dot) > 0.5 * (np.sqrt(nv * nc) + 1e-300):
+                out.append((a, c))
+    return out
+
+
+@njit(cache=True)
+def _contested_members(lam, x, psi, lam0, pred, om, margin):
+    """Members (f, m) whose approximate selection cost for some label j comes within
+    ``margin`` of label j's own tracked member (f = j, m = n); sorted, unique.
+
+    Cost of label j for member m of family f (block m becomes block 0), as in
+    :func:`basis.select_basis`: -|x_(f,m,j)|^2 / ||r_f||^2 + 0.5 |lambda_fm - lambda0_j| / Omega
+    + 1e-3 |lambda_fm - lambda_pred_j| / Omega, lambda_fm = lambda_f + i (m - n) Omega.
+    """
+    L, R, s = x.shape
+    n = (R - 1) // 2
+    energy = np.zeros(L)
+    for f in range(L):
+        for k in range(R):
+            for i in range(s):
+                acc = 0j
+                for e in range(s):
+                    acc += psi[i, e] * x[f, k, e]
+                energy[f] += acc.real * acc.real + acc.imag * acc.imag
+    own = np.empty(L)
+    reach = np.empty(L)
+    for j in range(L):
+        own[j] = (-_abs2(x[j, n, j]) / energy[j] + 0.5 * abs(lam[j] - lam0[j]) / om
+                  + 1e-3 * abs(lam[j] - pred[j]) / om)
+        # the content term is at most 1, so farther members cannot come within the margin
+        reach[j] = (2.0 * om * (own[j] + margin + 1.0)) ** 2
+    hit = np.zeros((L, R), dtype=np.bool_)
+    for f in range(L):
+        for m in range(R):
+            lfm = lam[f] + 1j * (m - n) * om
+            for j in range(L):
+                if f == j and m == n:
+                    continue
+                d0 = _abs2(lfm - lam0[j])
+                if d0 > reach[j]:
+                    continue
+                cost = (-_abs2(x[f, m, j]) / energy[f] + 0.5 * np.sqrt(d0) / om
+                        + 1e-3 * np.sqrt(_abs2(lfm - pred[j])) / om)
+                if cost < own[j] + margin:
+                    hit[f, m] = True
+                    break
+    out = []
+    for f in range(L):
+        for m in range(R):
+            if hit[f, m]:
+                out.append((f, m))
     return out
 
 
@@ -173,7 +242,8 @@ class ContinuationTracker:
         # positive-frequency labels; their partners follow by symmetry on the incremental path
         self._pos = [i for i in range(len(self.refs.eigenvalues))
                      if self.refs.eigenvalues[i].imag > 0]
-        self._pairs_ok = (len(self._pos) * 2 == len(self.refs.eigenvalues)
+        nl = len(self.refs.eigenvalues)
+        self._pairs_ok = (self._pos == list(range(0, nl, 2))
                           and all(abs(self.refs.eigenvalues[i + 1]
                                       - np.conj(self.refs.eigenvalues[i])) < 1e-9 * abs(
                                           self.refs.eigenvalues[i]) for i in self._pos))
@@ -245,15 +315,14 @@ class ContinuationTracker:
             return None
         pos = self._pos
         xr, xl = self._modal
-        lam, x, ok, _ = sh.refine(om, predicted[pos], xr[pos])
+        lam, x, yl, ok, _ = sh.correct(om, predicted[pos], xr[pos], xl[pos])
         if not ok.all():
             self.stats['dense: corrector did not converge'] += 1
             return None
         if np.any(np.abs(lam - predicted[pos]) > 0.05 * om):
             self.stats['dense: corrector left the track'] += 1
             return None
-        yl = sh.left_vectors(om, lam, xl[pos])
-        lam_all, x_all, xl_all = self._with_conjugates(lam, x, yl)
+        lam_all, x_all, xl_all = sh.with_conjugates(lam, x, yl)
         L = len(lam_all)
         shared = _shared_pairs(lam_all, x_all, om)
         conj = sorted({c for a, c in shared if c == a + 1 and a in pos})
@@ -273,7 +342,7 @@ class ContinuationTracker:
                 return None
             xl_c = sh.left_vectors(om, lam_c, xl[conj])
             extra.append((lam_sym, x_all[conj].copy(), xl_all[conj].copy()))
-            extra.append(self._conjugated(lam_c, x_c, xl_c))
+            extra.append(sh.conjugated(lam_c, x_c, xl_c))
             lam_all[conj], x_all[conj], xl_all[conj] = lam_c, x_c, xl_c
             self.stats['lock-in partners tracked'] += 1
             # the pair (j, partner) is now judged by the dense path's own family test
@@ -285,20 +354,9 @@ class ContinuationTracker:
         if shared:
             self.stats['dense: two tracks on one family'] += 1
             return None
-        r_all = sh.to_state(x_all)
-        energy = np.einsum('pks,pks->p', r_all.conj(), r_all).real
-        lam0 = self.refs.eigenvalues
-        kk = np.arange(-n, n + 1)
-        # approximate cost of label j for member m of family f (block m becomes block 0)
-        s_fm = np.abs(x_all) ** 2 / energy[:, None, None]              # (f, m, j)
-        lam_fm = lam_all[:, None] + 1j * kk[None, :] * om               # (f, m)
-        cost = (-s_fm.transpose(2, 0, 1)
-                + 0.5 * np.abs(lam_fm[None] - lam0[:, None, None]) / om
-                + 1e-3 * np.abs(lam_fm[None] - predicted[:, None, None]) / om)  # (j, f, m)
-        own = cost[np.arange(L), np.arange(L), n]
-        contested = cost < (own[:, None, None] + self.MEMBER_MARGIN)
-        contested[np.arange(L), np.arange(L), n] = False
-        fm = sorted({(f, m) for _, f, m in zip(*np.nonzero(contested))})
+        fm = _contested_members(lam_all, np.ascontiguousarray(x_all), sh.psi,
+                                self.refs.eigenvalues, np.ascontiguousarray(predicted), om,
+                                self.MEMBER_MARGIN)
         if not fm and not extra:
             self.stats['incremental'] += 1
             return self._accept(om, lam_all, x_all, xl_all, np.arange(L))
@@ -312,11 +370,12 @@ class ContinuationTracker:
             shifts = np.array([m - n for _, m in fm])
             x0 = np.stack([_shift(x_all[f], s) for f, s in zip(f_idx, shifts)])
             l0 = np.stack([_shift(xl_all[f], s) for f, s in zip(f_idx, shifts)])
-            lam_c, x_c, ok_c, _ = sh.refine(om, lam_all[f_idx] + 1j * shifts * om, x0)
+            lam_c, x_c, xl_c, ok_c, _ = sh.correct(om, lam_all[f_idx] + 1j * shifts * om, x0,
+                                                   l0, left_steps=2)
             if not ok_c.all():
                 self.stats['dense: contested member did not converge'] += 1
                 return None
-            parts.append((lam_c, x_c, sh.left_vectors(om, lam_c, l0, steps=2)))
+            parts.append((lam_c, x_c, xl_c))
         lam_u, x_u, xl_u = (np.concatenate([p[i] for p in parts]) for i in range(3))
         # then select as the dense path does
         spec = sh.spectrum(om, lam_u, x_u, xl_u)
@@ -335,35 +394,23 @@ class ContinuationTracker:
         sh = self.structured
         return same_family(la, lc, sh.to_state(xa), sh.to_state(xc), om)
 
-    def _conjugated(self, lam, x, xl):
-        """Conjugate eigenpairs (modal frame): r_conj[k] = conj(r[-k])."""
-        sh = self.structured
-        r, l = sh.to_state(x), xl @ sh.psi_inv.conj()
-        return (np.conj(lam), sh.to_modal(np.conj(r[:, ::-1])),
-                np.conj(l[:, ::-1]) @ sh.psi.conj())
-
-    def _with_conjugates(self, lam, x, xl):
-        """Full label set from the positive-frequency ones (partners by :meth:`_conjugated`)."""
-        pos = np.asarray(self._pos)
-        out = []
-        for own, partner in zip((lam, x, xl), self._conjugated(lam, x, xl)):
-            full = np.empty((2 * len(pos),) + own.shape[1:], dtype=complex)
-            full[pos], full[pos + 1] = own, partner
-            out.append(full)
-        return tuple(out)
-
     def _accept(self, om, lam, x, xl, sel):
         sh = self.structured
         spec = sh.spectrum(om, lam[sel], x[sel], xl[sel])
         self._modal = (x[sel], xl[sel])
-        scores = content_scores(spec, self.refs)
-        idx = np.arange(len(sel))
-        return basis_from_spectrum(spec, self.reduction, self.refs, idx, scores[idx, idx])
+        return basis_from_spectrum(spec, self.reduction, self.refs, np.arange(len(sel)))
 
     def _veerings_between(self, old: BasisSolution, new: BasisSolution) -> list[Veering]:
         """Coincidences w_a + k Omega = w_b passed between two solutions (sign change of
         Im(lambda_a + i k Omega - lambda_b)) where NF_(a,k) < nf_veering."""
         el = new.elastic_modes
+        # quick test first: Im(lambda_a - lambda_b) + k Omega changes sign for some k != 0 only
+        # if k lies between -Im(.)/Omega at the two ends
+        u0 = (old.eigenvalues[el][None, :] - old.eigenvalues[el][:, None]).imag / old.omega_rad_s
+        u1 = (new.eigenvalues[el][None, :] - new.eigenvalues[el][:, None]).imag / new.omega_rad_s
+        lo, hi = np.ceil(np.minimum(u0, u1)), np.floor(np.maximum(u0, u1))
+        if not np.any((hi >= lo) & ((lo != 0) | (hi != 0)) & (hi >= -new.n) & (lo <= new.n)):
+            return []
         k = new.harmonics
         ref = new.reference_hz
         g0 = (old.eigenvalues[el][:, None, None] + 1j * k[None, None, :] * old.omega_rad_s

@@ -15,6 +15,7 @@ same structure. The caller falls back to the dense solve when this does not conv
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .hill import HillSpectrum
 
@@ -58,6 +59,22 @@ class StructuredHill:
             C[:, a, :, a] = blk
         self.C = C.reshape(m, m)
         self.k = k
+        # A_0 is real: its modes come in conjugate pairs, adjacent in label order, so conj(Psi) =
+        # Psi P with P swapping each pair; then conjugation in the modal frame is a permutation
+        perm = np.arange(self.s)
+        perm[0::2] += 1
+        perm[1::2] -= 1
+        self._perm = (perm if self.s % 2 == 0 and np.allclose(np.conj(self.psi), self.psi[:, perm],
+                                                              rtol=0, atol=1e-12) else None)
+        self._kernel = None
+        if self.M == 1:
+            # compiled corrector (cached on disk after the first build): imported only here so
+            # the numerical core stays importable without paying for numba where it is unused
+            from . import corrector
+            self._kernel = corrector.correct
+            self._kernel_args = (np.ascontiguousarray(self.lam0), k.astype(float),
+                                 np.ascontiguousarray(self.Wt[:, 0]),
+                                 np.ascontiguousarray(self.Ut[:, 0]), np.ascontiguousarray(self.C))
 
     def diag(self, omega):
         """d_(r,j) = lambda_j - i r Omega, shape (2n+1, s)."""
@@ -139,6 +156,24 @@ class StructuredHill:
                 break
         return lam, x, res < 1e3 * tol, res
 
+    def correct(self, omega, sigma, x0, l0, left_steps: int = 1, tol: float = 1e-12):
+        """Tracked eigenpairs near predictions ``sigma`` (B,) from start vectors x0, l0 (B, 2n+1,
+        s; the left start and ``left_steps`` only matter for several meshes).
+
+        One mesh: the compiled residual inverse iteration of :mod:`corrector` (one small LU per
+        eigenpair). Several meshes: :meth:`refine` and :meth:`left_vectors`. Returns (lam, x,
+        xl, converged, residual), modal frame, unit vectors.
+        """
+        sigma = np.ascontiguousarray(sigma, dtype=complex)
+        if self._kernel is not None:
+            lam0, kk, q, p, c = self._kernel_args
+            lam, x, xl, res, _ = self._kernel(lam0, kk, float(omega), q, p, c, sigma,
+                                              np.ascontiguousarray(x0, dtype=complex), tol,
+                                              16, 6)
+            return lam, x, xl, res < 1e3 * tol, res
+        lam, x, ok, res = self.refine(omega, sigma, x0, tol=tol)
+        return lam, x, self.left_vectors(omega, lam, l0, steps=left_steps), ok, res
+
     def left_vectors(self, omega, lam, start, steps: int = 1):
         """Left eigenvectors (modal frame) at converged eigenvalues ``lam``.
 
@@ -174,12 +209,47 @@ class StructuredHill:
     def to_state(self, x):
         return x @ self.psi.T
 
+    def with_conjugates(self, lam, x, xl):
+        """(lam, x, xl) of B eigenpairs followed each by its conjugate: (2B,) and (2B, 2n+1, s)."""
+        if self._perm is not None:
+            return _interleave_conjugates(np.ascontiguousarray(lam), np.ascontiguousarray(x),
+                                          np.ascontiguousarray(xl), self._perm)
+        return tuple(np.stack([own, partner], axis=1).reshape((-1,) + own.shape[1:])
+                     for own, partner in zip((lam, x, xl), self.conjugated(lam, x, xl)))
+
+    def conjugated(self, lam, x, xl):
+        """Conjugate eigenpairs in the modal frame: r_conj[k] = conj(r[-k]), l likewise."""
+        if self._perm is not None:
+            p = self._perm
+            return np.conj(lam), np.conj(x[:, ::-1][..., p]), np.conj(xl[:, ::-1][..., p])
+        r, l = self.to_state(x), xl @ self.psi_inv.conj()
+        return (np.conj(lam), self.to_modal(np.conj(r[:, ::-1])),
+                np.conj(l[:, ::-1]) @ self.psi.conj())
+
     def spectrum(self, omega, lam, x, xl) -> HillSpectrum:
         """A HillSpectrum of just these eigenpairs (state coordinates)."""
         r = self.to_state(x)
         # left vectors transform with Psi^-H: l = (I (x) Psi^-H) l~
         l = xl @ self.psi_inv.conj()
         return HillSpectrum(omega, self.n, lam, r, l)
+
+
+@njit(cache=True)
+def _interleave_conjugates(lam, x, xl, perm):
+    B, R, s = x.shape
+    lo = np.empty(2 * B, dtype=np.complex128)
+    xo = np.empty((2 * B, R, s), dtype=np.complex128)
+    lo_l = np.empty((2 * B, R, s), dtype=np.complex128)
+    for b in range(B):
+        lo[2 * b] = lam[b]
+        lo[2 * b + 1] = np.conj(lam[b])
+        for k in range(R):
+            for i in range(s):
+                xo[2 * b, k, i] = x[b, k, i]
+                lo_l[2 * b, k, i] = xl[b, k, i]
+                xo[2 * b + 1, k, i] = np.conj(x[b, R - 1 - k, perm[i]])
+                lo_l[2 * b + 1, k, i] = np.conj(xl[b, R - 1 - k, perm[i]])
+    return lo, xo, lo_l
 
 
 def _mesh_terms_from_harmonics(reduction, n):
