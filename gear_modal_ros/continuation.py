@@ -137,9 +137,10 @@ def _shared_pairs_kernel(lam, x, om):
 
 
 @njit(cache=True)
-def _contested_members(lam, x, psi, lam0, pred, om, margin):
+def _contested_members(lam, x, psi, lam0, pred, om, margin, own_in):
     """Members (f, m) whose approximate selection cost for some label j comes within
-    ``margin`` of label j's own tracked member (f = j, m = n); sorted, unique.
+    ``margin`` of ``own_in[j]``, or where that is NaN, of label j's own tracked member
+    (f = j, m = n); sorted, unique. Also returns the costs used (L,).
 
     Cost of label j for member m of family f (block m becomes block 0), as in
     :func:`basis.select_basis`: -|x_(f,m,j)|^2 / ||r_f||^2 + 0.5 |lambda_fm - lambda0_j| / Omega
@@ -160,6 +161,8 @@ def _contested_members(lam, x, psi, lam0, pred, om, margin):
     for j in range(L):
         own[j] = (-_abs2(x[j, n, j]) / energy[j] + 0.5 * abs(lam[j] - lam0[j]) / om
                   + 1e-3 * abs(lam[j] - pred[j]) / om)
+        if not np.isnan(own_in[j]):
+            own[j] = own_in[j]
         # the content term is at most 1, so farther members cannot come within the margin
         reach[j] = (2.0 * om * (own[j] + margin + 1.0)) ** 2
     hit = np.zeros((L, R), dtype=np.bool_)
@@ -182,7 +185,7 @@ def _contested_members(lam, x, psi, lam0, pred, om, margin):
         for m in range(R):
             if hit[f, m]:
                 out.append((f, m))
-    return out
+    return out, own
 
 
 def _shared_family(lam: np.ndarray, x: np.ndarray, om: float) -> bool:
@@ -349,14 +352,19 @@ class ContinuationTracker:
             shared = [(a, c) for a, c in _shared_pairs(lam_all, x_all, om)
                       if not (c in conj and a == c - 1 and not self._same_family(
                           lam_all[a], lam_all[c], x_all[a], x_all[c], om))]
+            # a partner that the dense family test still counts as family j (close to the
+            # region's edge) is not lost: the dense rule then gives the pair's weaker claim
+            # another eigenpair, and the candidates include the symmetric conjugate
+            shared = [(a, c) for a, c in shared if not (c in conj and a == c - 1)]
         # two tracks on one family (a corrector slid across a veering): the other family is
         # lost, re-anchor densely
         if shared:
             self.stats['dense: two tracks on one family'] += 1
             return None
-        fm = _contested_members(lam_all, np.ascontiguousarray(x_all), sh.psi,
-                                self.refs.eigenvalues, np.ascontiguousarray(predicted), om,
-                                self.MEMBER_MARGIN)
+        x_all = np.ascontiguousarray(x_all)
+        pred_c = np.ascontiguousarray(predicted)
+        fm, _ = _contested_members(lam_all, x_all, sh.psi, self.refs.eigenvalues, pred_c, om,
+                                   self.MEMBER_MARGIN, np.full(L, np.nan))
         if not fm and not extra:
             self.stats['incremental'] += 1
             return self._accept(om, lam_all, x_all, xl_all, np.arange(L))
@@ -386,8 +394,27 @@ class ContinuationTracker:
         if bad:
             self.stats['dense: contested selection shares a family'] += 1
             return None
+        # every member that could beat a label's chosen eigenpair must have been a candidate
+        # (a label may have had to give way, so its choice can cost more than its own member)
+        chosen = self._approx_costs(lam_u[sel], x_u[sel], predicted, om)
+        fm2, _ = _contested_members(lam_all, x_all, sh.psi, self.refs.eigenvalues, pred_c, om,
+                                    self.MEMBER_MARGIN, chosen)
+        if not set(fm2) <= set(fm) | {(f, n) for f in range(L)}:
+            self.stats['dense: a choice has uncorrected rivals'] += 1
+            return None
         self.stats['incremental (contested)'] += 1
         return self._accept(om, lam_u, x_u, xl_u, sel)
+
+    def _approx_costs(self, lam, x, predicted, om):
+        """The approximate selection cost of label j for eigenpair j (modal vectors (L, 2n+1,
+        s)), as :func:`_contested_members` computes it."""
+        sh, n = self.structured, self.n
+        r = sh.to_state(x)
+        energy = np.einsum('pks,pks->p', r.conj(), r).real
+        j = np.arange(len(lam))
+        return (-np.abs(x[j, n, j]) ** 2 / energy
+                + 0.5 * np.abs(lam - self.refs.eigenvalues) / om
+                + 1e-3 * np.abs(lam - predicted) / om)
 
     def _same_family(self, la, lc, xa, xc, om) -> bool:
         """The dense selection's family test (:func:`basis.same_family`) on modal vectors."""

@@ -164,13 +164,161 @@ def _start(lam0, kk, omega, q, p, qp, pp, c, x0, sigma, g, dg, h, av, t, piv, di
 
 
 @njit(cache=True)
+def _residual_steps(lam0, kk, omega, qp, pp, pn, c, lam, steps, tol, g, dg, h, av, t, piv,
+                    dims, info, trans_t, trans_n, z, v, cz, w, cw):
+    """Residual inverse iteration on (lambda, z, v) with the factors in t (see module
+    docstring). Returns (lambda, residual)."""
+    R = z.shape[0]
+    res = np.inf
+    for _step in range(steps):
+        # lambda from v^H T(lambda) z = 0: Newton on the two-sided Rayleigh functional,
+        # safeguarded by the one-sided Rayleigh quotient of the full vector x(z):
+        # x^H (A~ - lambda) x = sum_r conj(a_r Cz_r) (C T z)_r
+        _matvec(c, z, cz)
+        for it in range(4):
+            _g(lam0, kk, omega, qp, pp, lam, g, dg, h, av)
+            f = 0j
+            df = 0j
+            for r in range(R):
+                w[r] = z[r] + g[r] * cz[r]
+                f += np.conj(v[r]) * w[r]
+                df += np.conj(v[r]) * dg[r] * cz[r]
+            dl = f / df if df != 0 else complex(np.inf, 0.0)
+            if it == 0:
+                _matvec(c, w, cw)
+                num = 0j
+                xx = 0.0
+                for r in range(R):
+                    num += np.conj(av[r] * cz[r]) * cw[r]
+                    xx += h[r] * (cz[r].real * cz[r].real + cz[r].imag * cz[r].imag)
+                drq = num / xx if xx > 0 else 0j
+                if not abs(dl) <= 10.0 * abs(drq) + 1e-14 * (abs(lam) + omega):
+                    lam += drq                # the functional is not to be trusted yet
+                    break
+            if abs(dl) <= 1e-15 * (abs(lam) + omega):
+                break
+            lam -= dl
+        _g(lam0, kk, omega, qp, pp, lam, g, dg, h, av)
+        # w = T(lambda) z; the full residual is -u~ (x) C w and ||x||^2 = sum h_r |Cz_r|^2
+        xn = 0.0
+        for r in range(R):
+            w[r] = z[r] + g[r] * cz[r]
+            xn += h[r] * (cz[r].real * cz[r].real + cz[r].imag * cz[r].imag)
+        _matvec(c, w, cw)
+        rn = 0.0
+        for r in range(R):
+            rn += cw[r].real * cw[r].real + cw[r].imag * cw[r].imag
+        res = pn * np.sqrt(rn / xn) / (abs(lam) + omega) if xn > 0 else np.inf
+        if not res < tol:
+            _update_null_vectors(c, g, t, piv, dims, info, trans_t, trans_n, z, v, w, cw)
+        else:
+            break
+    return lam, res
+
+
+@njit(cache=True)
+def _update_null_vectors(c, g, t, piv, dims, info, trans_t, trans_n, z, v, w, cw):
+    """z <- z - t^-1 T(lambda) z (w holds T(lambda) z on entry), v <- v - t^-H T(lambda)^H v
+    with T(lambda)^H v = v + C^H (conj(g) v); both renormalised (z may be None: v only)."""
+    R = v.shape[0]
+    if z is not None:
+        _solve(t, piv, dims, info, w, trans_t, trans_n, False)
+        for r in range(R):
+            z[r] -= w[r]
+        _normalise(z)
+    for r in range(R):
+        w[r] = np.conj(g[r]) * v[r]
+    for i in range(R):
+        acc = 0j
+        for k in range(R):
+            acc += np.conj(c[k, i]) * w[k]
+        cw[i] = v[i] + acc
+    _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
+    for r in range(R):
+        v[r] -= cw[r]
+    _normalise(v)
+
+
+@njit(cache=True)
+def _rqi(lam0, kk, omega, q, p, qp, pp, c, x0, sigma, max_lu, tol, g, dg, h, av, t, piv, dims,
+         info, trans_t, trans_n, z, v, cz, w, cw):
+    """Rayleigh-quotient iteration in the full space (each step one LU of T), the robust
+    fallback when the prediction is poor. Leaves z = W^T x and the left null vector v.
+    Returns (lambda, residual, LU count)."""
+    R, s = x0.shape
+    x = x0.copy()
+    y = np.empty((R, s), dtype=np.complex128)
+    nx = _normalise(x.ravel())
+    lam = sigma
+    res = np.inf
+    n_lu = 0
+    if nx == 0.0:
+        return lam, res, n_lu
+    for it in range(max_lu):
+        if not _factor(lam0, kk, omega, qp, pp, c, lam, g, dg, h, av, t, piv, dims, info):
+            break
+        n_lu += 1
+        # y = (A~ - lambda)^-1 x by Woodbury: y0 = (D - lambda)^-1 x, y = y0 - (D - lambda)^-1
+        # u~ (x) C T^-1 W^T y0
+        for r in range(R):
+            acc = 0j
+            for j in range(s):
+                d, _ = _recip(lam0[j], kk[r] * omega, lam)
+                y[r, j] = d * x[r, j]
+                acc += q[j] * y[r, j]
+            w[r] = acc
+        _solve(t, piv, dims, info, w, trans_t, trans_n, False)
+        _matvec(c, w, cw)
+        num = 0j
+        yy = 0.0
+        for r in range(R):
+            for j in range(s):
+                d, _ = _recip(lam0[j], kk[r] * omega, lam)
+                y[r, j] -= d * p[j] * cw[r]
+                num += np.conj(y[r, j]) * x[r, j]
+                yy += y[r, j].real * y[r, j].real + y[r, j].imag * y[r, j].imag
+        if not yy > 0:
+            break
+        lam = lam + num / yy                   # y^H (A~ - lambda) y = y^H x
+        ny = np.sqrt(yy)
+        # residual of (lambda, x = y / ||y||): (D - lambda) x + u~ (x) C W^T x
+        for r in range(R):
+            acc = 0j
+            for j in range(s):
+                x[r, j] = y[r, j] / ny
+                acc += q[j] * x[r, j]
+            z[r] = acc
+        _matvec(c, z, cz)
+        rn = 0.0
+        for r in range(R):
+            for j in range(s):
+                e = (lam0[j] - 1j * kk[r] * omega - lam) * x[r, j] + p[j] * cz[r]
+                rn += e.real * e.real + e.imag * e.imag
+        res = np.sqrt(rn) / (abs(lam) + omega)
+        if it >= 1 and res < tol:
+            break
+    # left null vector of T(lambda) from the last factors: one inverse-iteration step, then
+    # two residual corrections at the final lambda
+    if n_lu:
+        v[:] = 1.0
+        _solve(t, piv, dims, info, v, trans_t, trans_n, True)
+        _normalise(v)
+        _g(lam0, kk, omega, qp, pp, lam, g, dg, h, av)
+        for _ in range(2):
+            _update_null_vectors(c, g, t, piv, dims, info, trans_t, trans_n, None, v, w, cw)
+    _normalise(z)
+    return lam, res, n_lu
+
+
+@njit(cache=True)
 def correct(lam0, kk, omega, q, p, c, sigma, x0, tol, max_steps, max_lu):
     """Correct B eigenpairs of A~ (one mesh) from predictions.
 
     lam0 (s,) time-invariant eigenvalues (1/s), kk (R,) harmonics k as floats, omega (rad/s),
     q = w~ (s,), p = u~ (s,), c (R, R) harmonic coupling C, sigma (B,) predicted eigenvalues,
-    x0 (B, R, s) start vectors (modal frame), tol on the relative residual, at most
-    ``max_steps`` iterations and ``max_lu`` factorisations per label.
+    x0 (B, R, s) start vectors (modal frame), tol on the relative residual. Each eigenpair gets
+    ``max_steps`` residual-inverse steps on one LU at sigma; if that does not converge,
+    Rayleigh-quotient iteration from (sigma, x0) with at most ``max_lu`` LUs.
 
     Returns lam (B,), x and l (B, R, s) unit right/left eigenvectors (modal frame), res (B,)
     relative residual ||A~ x - lambda x|| / (||x|| (|lambda| + Omega)), lus (B,) LU count.
@@ -201,87 +349,25 @@ def correct(lam0, kk, omega, q, p, c, sigma, x0, tol, max_steps, max_lu):
     cw = np.empty(R, dtype=np.complex128)
     for b in range(B):
         lam = sigma[b]
-        if not _start(lam0, kk, omega, q, p, qp, pp, c, x0[b], lam, g, dg, h, av, t, piv, dims,
-                      info, trans_t, z, cz, w):
-            continue
-        lus[b] = 1
-        # the start is one inverse-iteration step from x0 at sigma, lambda its Rayleigh quotient
-        lam = lam + w[0]
-        v[:] = 1.0                             # left start: one inverse-iteration step
-        _solve(t, piv, dims, info, v, trans_t, trans_n, True)
-        _normalise(v)
-        factor = False
-        last = np.inf
-        for _step in range(max_steps):
-            if factor:
-                if lus[b] >= max_lu:
-                    break
-                if not _factor(lam0, kk, omega, qp, pp, c, lam, g, dg, h, av, t, piv, dims, info):
-                    break
-                lus[b] += 1
-                factor = False
-            # lambda from v^H T(lambda) z = 0: Newton on the two-sided Rayleigh functional,
-            # safeguarded by the one-sided Rayleigh quotient of the full vector x(z):
-            # x^H (A~ - lambda) x = sum_r conj(a_r Cz_r) (C T z)_r
-            _matvec(c, z, cz)
-            for it in range(4):
-                _g(lam0, kk, omega, qp, pp, lam, g, dg, h, av)
-                f = 0j
-                df = 0j
-                for r in range(R):
-                    w[r] = z[r] + g[r] * cz[r]
-                    f += np.conj(v[r]) * w[r]
-                    df += np.conj(v[r]) * dg[r] * cz[r]
-                dl = f / df if df != 0 else complex(np.inf, 0.0)
-                if it == 0:
-                    _matvec(c, w, cw)
-                    num = 0j
-                    xx = 0.0
-                    for r in range(R):
-                        num += np.conj(av[r] * cz[r]) * cw[r]
-                        xx += h[r] * (cz[r].real * cz[r].real + cz[r].imag * cz[r].imag)
-                    drq = num / xx if xx > 0 else 0j
-                    if not abs(dl) <= 10.0 * abs(drq) + 1e-14 * (abs(lam) + omega):
-                        lam += drq            # the functional is not to be trusted yet
-                        break
-                if abs(dl) <= 1e-15 * (abs(lam) + omega):
-                    break
-                lam -= dl
-            _g(lam0, kk, omega, qp, pp, lam, g, dg, h, av)
-            if not abs(lam - sigma[b]) <= 0.05 * omega + 0.05 * abs(sigma[b]):
-                break                         # wandered off: the caller re-anchors
-            # w = T(lambda) z; the full residual is -u~ (x) C w and ||x||^2 = sum h_r |Cz_r|^2
-            xn = 0.0
-            for r in range(R):
-                w[r] = z[r] + g[r] * cz[r]
-                xn += h[r] * (cz[r].real * cz[r].real + cz[r].imag * cz[r].imag)
-            _matvec(c, w, cw)
-            rn = 0.0
-            for r in range(R):
-                rn += cw[r].real * cw[r].real + cw[r].imag * cw[r].imag
-            res = pn * np.sqrt(rn / xn) / (abs(lam) + omega) if xn > 0 else np.inf
-            res_out[b] = res
-            if res < tol:
-                break
-            # too slow a contraction: refactor at the current lambda (Rayleigh-quotient-like)
-            factor = res > 1e-2 * last
-            last = res
-            # residual inverse iteration for z and for the left null vector v:
-            # T(lambda)^H v = v + C^H (conj(g) v)
-            _solve(t, piv, dims, info, w, trans_t, trans_n, False)
-            for r in range(R):
-                z[r] -= w[r]
-                w[r] = np.conj(g[r]) * v[r]
-            _normalise(z)
-            for i in range(R):
-                acc = 0j
-                for k in range(R):
-                    acc += np.conj(c[k, i]) * w[k]
-                cw[i] = v[i] + acc
-            _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
-            for r in range(R):
-                v[r] -= cw[r]
+        res = np.inf
+        if _start(lam0, kk, omega, q, p, qp, pp, c, x0[b], lam, g, dg, h, av, t, piv, dims,
+                  info, trans_t, z, cz, w):
+            lus[b] = 1
+            # the start is one inverse-iteration step from x0 at sigma, lambda its Rayleigh
+            # quotient; the left start one inverse-iteration step from ones
+            lam = lam + w[0]
+            v[:] = 1.0
+            _solve(t, piv, dims, info, v, trans_t, trans_n, True)
             _normalise(v)
+            lam, res = _residual_steps(lam0, kk, omega, qp, pp, pn, c, lam, max_steps, tol, g,
+                                       dg, h, av, t, piv, dims, info, trans_t, trans_n, z, v,
+                                       cz, w, cw)
+        if not res < tol:
+            lam, res, n_lu = _rqi(lam0, kk, omega, q, p, qp, pp, c, x0[b], sigma[b], max_lu,
+                                  tol, g, dg, h, av, t, piv, dims, info, trans_t, trans_n, z, v,
+                                  cz, w, cw)
+            lus[b] += n_lu
+        res_out[b] = res
         lam_out[b] = lam
         # full vectors: x = -(D - lambda)^-1 u~ (C z), l = -conj((D - lambda)^-1 w~) v
         _matvec(c, z, cz)

@@ -169,7 +169,7 @@ class StructuredHill:
             lam0, kk, q, p, c = self._kernel_args
             lam, x, xl, res, _ = self._kernel(lam0, kk, float(omega), q, p, c, sigma,
                                               np.ascontiguousarray(x0, dtype=complex), tol,
-                                              16, 6)
+                                              3, 30)
             return lam, x, xl, res < 1e3 * tol, res
         lam, x, ok, res = self.refine(omega, sigma, x0, tol=tol)
         return lam, x, self.left_vectors(omega, lam, l0, steps=left_steps), ok, res
