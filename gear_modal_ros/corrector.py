@@ -127,40 +127,51 @@ def _recip(lam0_j, kr_omega, lam):
 
 
 @njit(cache=True)
-def _start(lam0, kk, omega, q, p, qp, pp, c, x0, sigma, g, dg, h, av, t, piv, dims, info,
-           trans_t, z, cz, w):
-    """LU of T(sigma) into t, and z = W^T y for y = (A~ - sigma)^-1 x0 (Woodbury); w[0] gets
-    the Rayleigh-quotient shift y^H (A~ - sigma) y / y^H y. False if T(sigma) is singular."""
-    R, s = x0.shape
-    if not _factor(lam0, kk, omega, qp, pp, c, sigma, g, dg, h, av, t, piv, dims, info):
-        return False
-    # y0 = (D - sigma)^-1 x0, cz <- W^T y0, then t^-1
-    y0 = np.empty((R, s), dtype=np.complex128)
+def _inverse_step(lam0, kk, omega, q, p, c, x, lam, t, piv, dims, info, trans_t, trans_n, y, w,
+                  cw):
+    """y = (A~ - lambda)^-1 x by Woodbury with the factors of T(lambda) in t: y0 = (D -
+    lambda)^-1 x, y = y0 - (D - lambda)^-1 u~ (x) C T^-1 W^T y0. Returns (y^H x, y^H y); as
+    (A~ - lambda) y = x, lambda + y^H x / y^H y is the Rayleigh quotient of y."""
+    R, s = x.shape
     for r in range(R):
         acc = 0j
         for j in range(s):
-            d, _ = _recip(lam0[j], kk[r] * omega, sigma)
-            y0[r, j] = d * x0[r, j]
-            acc += q[j] * y0[r, j]
-        cz[r] = acc
-    _solve(t, piv, dims, info, cz, trans_t, trans_t, False)
-    _matvec(c, cz.copy(), cz)                 # C t
-    # y = y0 - (D - sigma)^-1 u~ (C t); (A~ - sigma) y = x0, so y^H (A~ - sigma) y = y^H x0
+            d, _ = _recip(lam0[j], kk[r] * omega, lam)
+            y[r, j] = d * x[r, j]
+            acc += q[j] * y[r, j]
+        w[r] = acc
+    _solve(t, piv, dims, info, w, trans_t, trans_n, False)
+    _matvec(c, w, cw)
     num = 0j
     yy = 0.0
     for r in range(R):
+        for j in range(s):
+            d, _ = _recip(lam0[j], kk[r] * omega, lam)
+            y[r, j] -= d * p[j] * cw[r]
+            num += np.conj(y[r, j]) * x[r, j]
+            yy += y[r, j].real * y[r, j].real + y[r, j].imag * y[r, j].imag
+    return num, yy
+
+
+@njit(cache=True)
+def _start(lam0, kk, omega, q, p, qp, pp, c, x0, sigma, g, dg, h, av, t, piv, dims, info,
+           trans_t, trans_n, z, w, cw):
+    """LU of T(sigma) into t and one inverse-iteration step y from x0: z = W^T y (unit).
+    Returns the Rayleigh-quotient shift of y (NaN if T(sigma) is singular or y vanishes)."""
+    R, s = x0.shape
+    if not _factor(lam0, kk, omega, qp, pp, c, sigma, g, dg, h, av, t, piv, dims, info):
+        return complex(np.nan, 0.0)
+    y = np.empty((R, s), dtype=np.complex128)
+    num, yy = _inverse_step(lam0, kk, omega, q, p, c, x0, sigma, t, piv, dims, info, trans_t,
+                            trans_n, y, w, cw)
+    for r in range(R):
         acc = 0j
         for j in range(s):
-            d, _ = _recip(lam0[j], kk[r] * omega, sigma)
-            y = y0[r, j] - d * p[j] * cz[r]
-            acc += q[j] * y
-            num += np.conj(y) * x0[r, j]
-            yy += y.real * y.real + y.imag * y.imag
+            acc += q[j] * y[r, j]
         z[r] = acc
-    if yy == 0.0 or _normalise(z) == 0.0:
-        return False
-    w[0] = num / yy
-    return True
+    if not yy > 0 or _normalise(z) == 0.0:
+        return complex(np.nan, 0.0)
+    return num / yy
 
 
 @njit(cache=True)
@@ -258,25 +269,8 @@ def _rqi(lam0, kk, omega, q, p, qp, pp, c, x0, sigma, max_lu, tol, g, dg, h, av,
         if not _factor(lam0, kk, omega, qp, pp, c, lam, g, dg, h, av, t, piv, dims, info):
             break
         n_lu += 1
-        # y = (A~ - lambda)^-1 x by Woodbury: y0 = (D - lambda)^-1 x, y = y0 - (D - lambda)^-1
-        # u~ (x) C T^-1 W^T y0
-        for r in range(R):
-            acc = 0j
-            for j in range(s):
-                d, _ = _recip(lam0[j], kk[r] * omega, lam)
-                y[r, j] = d * x[r, j]
-                acc += q[j] * y[r, j]
-            w[r] = acc
-        _solve(t, piv, dims, info, w, trans_t, trans_n, False)
-        _matvec(c, w, cw)
-        num = 0j
-        yy = 0.0
-        for r in range(R):
-            for j in range(s):
-                d, _ = _recip(lam0[j], kk[r] * omega, lam)
-                y[r, j] -= d * p[j] * cw[r]
-                num += np.conj(y[r, j]) * x[r, j]
-                yy += y[r, j].real * y[r, j].real + y[r, j].imag * y[r, j].imag
+        num, yy = _inverse_step(lam0, kk, omega, q, p, c, x, lam, t, piv, dims, info, trans_t,
+                                trans_n, y, w, cw)
         if not yy > 0:
             break
         lam = lam + num / yy                   # y^H (A~ - lambda) y = y^H x
@@ -350,12 +344,13 @@ def correct(lam0, kk, omega, q, p, c, sigma, x0, tol, max_steps, max_lu):
     for b in range(B):
         lam = sigma[b]
         res = np.inf
-        if _start(lam0, kk, omega, q, p, qp, pp, c, x0[b], lam, g, dg, h, av, t, piv, dims,
-                  info, trans_t, z, cz, w):
+        shift = _start(lam0, kk, omega, q, p, qp, pp, c, x0[b], lam, g, dg, h, av, t, piv, dims,
+                       info, trans_t, trans_n, z, w, cw)
+        if not np.isnan(shift.real):
             lus[b] = 1
             # the start is one inverse-iteration step from x0 at sigma, lambda its Rayleigh
             # quotient; the left start one inverse-iteration step from ones
-            lam = lam + w[0]
+            lam = lam + shift
             v[:] = 1.0
             _solve(t, piv, dims, info, v, trans_t, trans_n, True)
             _normalise(v)
