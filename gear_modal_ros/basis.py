@@ -43,13 +43,35 @@ class ModeReferences:
     @classmethod
     def of(cls, reduction: ElasticReduction) -> 'ModeReferences':
         a0 = reduction.state_harmonics(0)[0]
-        w, vr = np.linalg.eig(a0)
+        # A_0 is real; the real solver returns exactly conjugate vector pairs
+        w, vr = np.linalg.eig(a0.real if not np.any(a0.imag) else a0)
         # label order: by |Im| (then |lambda|), positive frequency first of each pair
         order = np.lexsort((-np.sign(w.imag), np.round(np.abs(w), 9), np.round(np.abs(w.imag), 9)))
-        w, vr = w[order], vr[:, order]
         vr = vr / np.linalg.norm(vr, axis=0)
+        order = _adjacent_pairs(order, w, vr)
+        w, vr = w[order], vr[:, order]
         vl = np.linalg.inv(vr).conj().T          # phi_j^H psi_k = delta_jk
         return cls(w, vr, vl)
+
+
+def _adjacent_pairs(order, w, vr):
+    """``order`` with each positive-frequency mode followed by its conjugate partner.
+
+    With repeated frequencies (identical stages in a chain) the sort alone gives +a +b -a -b;
+    the partner of a is the mode whose vector is conj(psi_a) (exact for a real A_0)."""
+    out, used = [], set()
+    for i in order:
+        if i in used or w[i].imag < 0:
+            continue
+        out.append(i)
+        used.add(i)
+        if w[i].imag > 0:
+            rest = [j for j in order if j not in used and w[j].imag < 0]
+            j = min(rest, key=lambda j: np.linalg.norm(vr[:, j] - np.conj(vr[:, i])))
+            out.append(j)
+            used.add(j)
+    out += [j for j in order if j not in used]      # unpaired (cannot happen for real A_0)
+    return np.array(out)
 
 
 def content_scores(spectrum: HillSpectrum, refs: ModeReferences) -> np.ndarray:

@@ -329,6 +329,8 @@ class ContinuationTracker:
         L = len(lam_all)
         shared = _shared_pairs(lam_all, x_all, om)
         conj = sorted({c for a, c in shared if c == a + 1 and a in pos})
+        if len(conj) != len(shared):
+            shared = self._real_overlaps(om, lam_all, x_all, xl_all, shared, conj)
         extra = []
         if conj and len(conj) == len(shared):
             # near a principal parametric region (2 w_j ~ k Omega) the conjugate of family j
@@ -392,6 +394,8 @@ class ContinuationTracker:
                if not (extra and c == a + 1 and a in pos and not self._same_family(
                    lam_u[sel[a]], lam_u[sel[c]], x_u[sel[a]], x_u[sel[c]], om))]
         if bad:
+            bad = self._real_overlaps(om, lam_u[sel], x_u[sel], xl_u[sel], bad, [])
+        if bad:
             self.stats['dense: contested selection shares a family'] += 1
             return None
         # every member that could beat a label's chosen eigenpair must have been a candidate
@@ -404,6 +408,36 @@ class ContinuationTracker:
             return None
         self.stats['incremental (contested)'] += 1
         return self._accept(om, lam_u, x_u, xl_u, sel)
+
+    def _real_overlaps(self, om, lam, x, xl, pairs, conj):
+        """The pairs (a, c) flagged by the loose :func:`_shared_pairs` test (conjugate pairs
+        ``conj`` excepted) that really share a family: those the dense family test joins, and
+        those where c is the member of family a with shift m (c slid onto a's family).
+
+        The member is found by correcting the shifted copy of a: if that converges to another
+        eigenpair than c, the two tracks are distinct families that merely look alike (close
+        modes near a veering, common with many DOFs)."""
+        keep, check = [], []
+        for a, c in pairs:
+            if c in conj and a == c - 1:
+                keep.append((a, c))
+            elif self._same_family(lam[a], lam[c], x[a], x[c], om):
+                keep.append((a, c))
+            else:
+                check.append((a, c))
+        if not check:
+            return keep
+        sh = self.structured
+        shifts = [int(np.rint((lam[c] - lam[a]).imag / om)) for a, c in check]
+        a_idx = [a for a, _ in check]
+        x0 = np.stack([_shift(x[a], m) for a, m in zip(a_idx, shifts)])
+        l0 = np.stack([_shift(xl[a], m) for a, m in zip(a_idx, shifts)])
+        lam_m, _, _, ok, _ = sh.correct(om, lam[a_idx] + 1j * np.array(shifts) * om, x0, l0)
+        for (a, c), lm, good in zip(check, lam_m, ok):
+            if not good or abs(lm - lam[c]) <= 1e-9 * (abs(lam[c]) + om):
+                keep.append((a, c))
+        self.stats['loose family alarms cleared'] += len(pairs) - len(keep)
+        return keep
 
     def _approx_costs(self, lam, x, predicted, om):
         """The approximate selection cost of label j for eigenpair j (modal vectors (L, 2n+1,
