@@ -318,7 +318,7 @@ class ContinuationTracker:
             return None
         pos = self._pos
         xr, xl = self._modal
-        lam, x, yl, ok, _ = sh.correct(om, predicted[pos], xr[pos], xl[pos])
+        lam, x, yl, ok, _ = sh.correct(om, predicted[pos], xr[pos])
         if not ok.all():
             self.stats['dense: corrector did not converge'] += 1
             return None
@@ -330,7 +330,7 @@ class ContinuationTracker:
         shared = _shared_pairs(lam_all, x_all, om)
         conj = sorted({c for a, c in shared if c == a + 1 and a in pos})
         if len(conj) != len(shared):
-            shared = self._real_overlaps(om, lam_all, x_all, xl_all, shared, conj)
+            shared = self._real_overlaps(om, lam_all, x_all, shared, conj)
         extra = []
         if conj and len(conj) == len(shared):
             # near a principal parametric region (2 w_j ~ k Omega) the conjugate of family j
@@ -379,9 +379,7 @@ class ContinuationTracker:
             f_idx = np.array([f for f, _ in fm])
             shifts = np.array([m - n for _, m in fm])
             x0 = np.stack([_shift(x_all[f], s) for f, s in zip(f_idx, shifts)])
-            l0 = np.stack([_shift(xl_all[f], s) for f, s in zip(f_idx, shifts)])
-            lam_c, x_c, xl_c, ok_c, _ = sh.correct(om, lam_all[f_idx] + 1j * shifts * om, x0,
-                                                   l0, left_steps=2)
+            lam_c, x_c, xl_c, ok_c, _ = sh.correct(om, lam_all[f_idx] + 1j * shifts * om, x0)
             if not ok_c.all():
                 self.stats['dense: contested member did not converge'] += 1
                 return None
@@ -394,7 +392,7 @@ class ContinuationTracker:
                if not (extra and c == a + 1 and a in pos and not self._same_family(
                    lam_u[sel[a]], lam_u[sel[c]], x_u[sel[a]], x_u[sel[c]], om))]
         if bad:
-            bad = self._real_overlaps(om, lam_u[sel], x_u[sel], xl_u[sel], bad, [])
+            bad = self._real_overlaps(om, lam_u[sel], x_u[sel], bad, [])
         if bad:
             self.stats['dense: contested selection shares a family'] += 1
             return None
@@ -409,7 +407,7 @@ class ContinuationTracker:
         self.stats['incremental (contested)'] += 1
         return self._accept(om, lam_u, x_u, xl_u, sel)
 
-    def _real_overlaps(self, om, lam, x, xl, pairs, conj):
+    def _real_overlaps(self, om, lam, x, pairs, conj):
         """The pairs (a, c) flagged by the loose :func:`_shared_pairs` test (conjugate pairs
         ``conj`` excepted) that really share a family: those the dense family test joins, and
         those where c is the member of family a with shift m (c slid onto a's family).
@@ -431,8 +429,7 @@ class ContinuationTracker:
         shifts = [int(np.rint((lam[c] - lam[a]).imag / om)) for a, c in check]
         a_idx = [a for a, _ in check]
         x0 = np.stack([_shift(x[a], m) for a, m in zip(a_idx, shifts)])
-        l0 = np.stack([_shift(xl[a], m) for a, m in zip(a_idx, shifts)])
-        lam_m, _, _, ok, _ = sh.correct(om, lam[a_idx] + 1j * np.array(shifts) * om, x0, l0)
+        lam_m, _, _, ok, _ = sh.correct(om, lam[a_idx] + 1j * np.array(shifts) * om, x0)
         for (a, c), lm, good in zip(check, lam_m, ok):
             if not good or abs(lm - lam[c]) <= 1e-9 * (abs(lam[c]) + om):
                 keep.append((a, c))

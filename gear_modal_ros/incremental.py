@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import corrector
 from .hill import HillSpectrum
 
 
@@ -66,15 +67,10 @@ class StructuredHill:
         perm[1::2] -= 1
         self._perm = (perm if self.s % 2 == 0 and np.allclose(np.conj(self.psi), self.psi[:, perm],
                                                               rtol=0, atol=1e-12) else None)
-        self._kernel = None
-        if self.M == 1:
-            # compiled corrector (cached on disk after the first build): imported only here so
-            # the numerical core stays importable without paying for numba where it is unused
-            from . import corrector
-            self._kernel = corrector.correct
-            self._kernel_args = (np.ascontiguousarray(self.lam0), k.astype(float),
-                                 np.ascontiguousarray(self.Wt[:, 0]),
-                                 np.ascontiguousarray(self.Ut[:, 0]), np.ascontiguousarray(self.C))
+        self.factorisations = 0                            # LUs of T so far (diagnostics)
+        self._kernel_args = (np.ascontiguousarray(self.lam0), k.astype(float),
+                             np.ascontiguousarray(self.Wt), np.ascontiguousarray(self.Ut),
+                             np.ascontiguousarray(self.C))
 
     def diag(self, omega):
         """d_(r,j) = lambda_j - i r Omega, shape (2n+1, s)."""
@@ -156,23 +152,17 @@ class StructuredHill:
                 break
         return lam, x, res < 1e3 * tol, res
 
-    def correct(self, omega, sigma, x0, l0, left_steps: int = 1, tol: float = 1e-12):
-        """Tracked eigenpairs near predictions ``sigma`` (B,) from start vectors x0, l0 (B, 2n+1,
-        s; the left start and ``left_steps`` only matter for several meshes).
-
-        One mesh: the compiled residual inverse iteration of :mod:`corrector` (one small LU per
-        eigenpair). Several meshes: :meth:`refine` and :meth:`left_vectors`. Returns (lam, x,
-        xl, converged, residual), modal frame, unit vectors.
-        """
-        sigma = np.ascontiguousarray(sigma, dtype=complex)
-        if self._kernel is not None:
-            lam0, kk, q, p, c = self._kernel_args
-            lam, x, xl, res, _ = self._kernel(lam0, kk, float(omega), q, p, c, sigma,
-                                              np.ascontiguousarray(x0, dtype=complex), tol,
-                                              3, 30)
-            return lam, x, xl, res < 1e3 * tol, res
-        lam, x, ok, res = self.refine(omega, sigma, x0, tol=tol)
-        return lam, x, self.left_vectors(omega, lam, l0, steps=left_steps), ok, res
+    def correct(self, omega, sigma, x0, tol: float = 1e-12):
+        """Tracked eigenpairs near predictions ``sigma`` (B,) from start vectors x0 (B, 2n+1, s)
+        by the compiled corrector (:mod:`corrector`: one small LU per eigenpair, Rayleigh-
+        quotient iteration where the prediction is poor). Returns (lam, x, xl, converged,
+        residual), modal frame, unit vectors."""
+        lam0, kk, q, p, c = self._kernel_args
+        lam, x, xl, res, lus = corrector.correct(
+            lam0, kk, float(omega), q, p, c, np.ascontiguousarray(sigma, dtype=complex),
+            np.ascontiguousarray(x0, dtype=complex), tol, 3, 30)
+        self.factorisations += int(lus.sum())
+        return lam, x, xl, res < 1e3 * tol, res
 
     def left_vectors(self, omega, lam, start, steps: int = 1):
         """Left eigenvectors (modal frame) at converged eigenvalues ``lam``.
