@@ -3,8 +3,10 @@
 1. per-Omega update on the paper case at n = 5, 10, 18, 30: incremental (tracked step) vs the
    dense solve (numpy eig of the hyper-matrix, the paper's method) vs scipy shift-invert
    (``eigs`` with sigma at each predicted eigenvalue);
-2. full sweep 10 -> 1500 rad/s in 1 rad/s steps at n = 18 (dense timed on a subsample, scaled);
-3. growth with size: torsional chains N = 4, 10, 20, 40 DOFs (N/4 meshes) at n = 10;
+2. full sweep 10 -> 1500 rad/s in 1 rad/s steps at n = 18, incremental vs the dense tracker on
+   every point (``--quick``: every 50th, scaled), with the agreement at every compared step;
+3. growth with size: torsional chains N = 4, 10, 20, 40 DOFs at n = 10, with N/4 meshes and
+   with two meshes;
 4. node end-to-end: 100 Hz speed input for ``--node-seconds`` (60), latency from the sample's
    arrival at the node (diagnostics header stamp) to the diagnostics' arrival back at the
    publisher (median, p99), and the node's CPU use.
@@ -46,15 +48,22 @@ def timed(fn, repeat=5):
 
 
 def incremental_step_time(red, n, omega, steps=60, dw=0.25):
+    """Mean wall time of one tracked update (eigenvalues, eigenvectors, left vectors,
+    d lambda / d Omega and NF all computed), after a dense anchor at ``omega``."""
     tr = ContinuationTracker(red, n)
     tr.update(omega)
+    tr.update(omega + 1e-3)                # first incremental step loads the compiled kernels
     ws = omega + dw * np.arange(1, steps + 1)
+    lus0 = tr.structured.factorisations if tr.structured is not None else 0
+    inc0 = tr.stats['incremental'] + tr.stats['incremental (contested)']
     t = time.perf_counter()
     for w in ws:
-        tr.update(w)
+        b = tr.update(w)
+        b.nf, b.derivative                  # noqa: B018 (part of the update's product)
     dt = (time.perf_counter() - t) / steps
-    inc = tr.stats['incremental'] + tr.stats['incremental (contested)']
-    return dt, inc, steps, tr
+    inc = tr.stats['incremental'] + tr.stats['incremental (contested)'] - inc0
+    lus = ((tr.structured.factorisations - lus0) / steps) if tr.structured is not None else 0
+    return dt, inc, steps, tr, lus
 
 
 def per_omega(red):
@@ -66,7 +75,7 @@ def per_omega(red):
         ah = red.state_harmonics(2 * n)
         A = hyper_matrix(ah, n, 1357.6)
         t_dense, _ = timed(lambda: np.linalg.eig(A), 5)
-        t_inc, inc, steps, tr = incremental_step_time(red, n, 1357.6)
+        t_inc, inc, steps, tr, lus = incremental_step_time(red, n, 1357.6)
         lam = tr.basis.eigenvalues[tr.basis.elastic_modes][tr._pos]
         As = sp.csc_matrix(A)
 
@@ -81,37 +90,59 @@ def per_omega(red):
     return rows
 
 
-def full_sweep(red, n=18):
+def full_sweep(red, n=18, quick=False):
     om = np.arange(10.0, 1500.0 + 1e-9, 1.0)
     tr = ContinuationTracker(red, n)
+    tr.update(5.0)                            # load the compiled kernels outside the timing
+    tr = ContinuationTracker(red, n)
     t = time.perf_counter()
-    tr.sweep(om)
+    r = tr.sweep(om)
     t_inc = time.perf_counter() - t
-    sub = om[::50]
+    idx = np.arange(0, len(om), 50 if quick else 1)
     td = ContinuationTracker(red, n, incremental=False)
     t = time.perf_counter()
-    td.sweep(sub)
-    t_dense = (time.perf_counter() - t) / len(sub) * len(om)
+    d = td.sweep(om[idx])
+    t_dense = (time.perf_counter() - t) / len(idx) * len(om)
+    how = f'timed on {len(idx)} points, scaled' if quick else 'measured on every point'
     print(f'\n2. full sweep 10 -> 1500 rad/s, 1 rad/s steps, n = {n}: {len(om)} points')
-    print(f'   incremental (measured): {t_inc:.2f} s   dense (timed on {len(sub)} points, '
-          f'scaled): {t_dense:.1f} s   ratio {t_dense / t_inc:.1f}x')
+    print(f'   incremental (measured): {t_inc:.2f} s   dense ({how}): {t_dense:.1f} s   '
+          f'ratio {t_dense / t_inc:.1f}x')
     print('   paths: ' + ', '.join(f'{k} {v}' for k, v in sorted(tr.stats.items())))
+    lam_rel = (np.abs(r.eigenvalues[idx] - d.eigenvalues)
+               / np.maximum(np.abs(d.eigenvalues), 1)).max(axis=1)
+    fin = np.isfinite(d.nf)
+    same = np.array_equal(np.isfinite(r.nf[idx]), fin)
+    with np.errstate(invalid='ignore'):
+        nf_rel = np.where(fin, np.abs(r.nf[idx] - d.nf) / np.where(fin, d.nf, 1.0), 0.0)
+    nf_rel = nf_rel.reshape(len(idx), -1).max(axis=1)
+    bad = np.sum((lam_rel > 1e-8) | (nf_rel > 1e-6))
+    print(f'   agreement with dense at {len(idx)} steps: eigenvalues max {lam_rel.max():.1e} '
+          f'relative (at {om[idx][lam_rel.argmax()]:.0f} rad/s), NF max {nf_rel.max():.1e} '
+          f'(at {om[idx][nf_rel.argmax()]:.0f} rad/s), infinite-NF pattern '
+          f'{"identical" if same else "DIFFERENT"}; steps outside 1e-8 / 1e-6: {bad}')
     return t_inc, t_dense
 
 
-def growth():
-    print('\n3. growth with size, torsional chains at n = 10 (per-Omega update)')
+def growth(meshes):
+    label = 'N/4 meshes' if meshes is None else f'{meshes} meshes'
+    print(f'\n3. growth with size, torsional chains with {label} at n = 10 (per-Omega update)')
     print(f'{"N":>4} {"meshes":>6} {"size":>6} {"dense numpy eig":>16} {"incremental":>12} '
           f'{"ratio":>8}')
+    prev = None
     for N in (4, 10, 20, 40):
-        M = max(1, N // 4)
+        M = max(1, N // 4) if meshes is None else meshes
         red = torsional_chain(N, M).system().elastic()
         n = 10
         A = hyper_matrix(red.state_harmonics(2 * n), n, 800.0)
         t_dense, _ = timed(lambda: np.linalg.eig(A), 2 if N < 40 else 1)
-        t_inc, inc, steps, _ = incremental_step_time(red, n, 800.0, steps=20, dw=0.1)
+        t_inc, inc, steps, _, lus = incremental_step_time(red, n, 800.0, steps=20, dw=0.1)
+        grow = ('' if prev is None else
+                f'   growth from the row above: dense x{t_dense / prev[0]:.1f}, '
+                f'incremental x{t_inc / prev[1]:.1f}')
+        prev = (t_dense, t_inc)
         print(f'{N:4d} {M:6d} {A.shape[0]:6d} {t_dense * 1e3:13.1f} ms {t_inc * 1e3:9.2f} ms '
-              f'{t_dense / t_inc:7.1f}x   ({inc}/{steps} incremental)')
+              f'{t_dense / t_inc:7.1f}x   ({inc}/{steps} incremental, {lus:.0f} LUs per step)'
+              + grow)
 
 
 def node_latency(seconds: float):
@@ -195,12 +226,15 @@ def main():
     ap.add_argument('--node-seconds', type=float, default=60.0)
     ap.add_argument('--skip-node', action='store_true')
     ap.add_argument('--skip-growth', action='store_true')
+    ap.add_argument('--quick', action='store_true',
+                    help='dense sweep on every 50th point only (scaled), not on all 1491')
     args = ap.parse_args()
     red = load_model(ROOT / 'config' / 'paper_case.yaml').system().elastic()
     per_omega(red)
-    full_sweep(red)
+    full_sweep(red, quick=args.quick)
     if not args.skip_growth:
-        growth()
+        growth(None)
+        growth(2)
     if not args.skip_node:
         node_latency(args.node_seconds)
 

@@ -235,8 +235,10 @@ def _inverse_step(Q, P, c, d, x, t, piv, dims, info, trans_t, trans_n, y, w, cw,
 def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, dims, info,
                     trans_t, trans_n, z, v, cz, w, cw, alpha, beta, gamma):
     """Residual inverse iteration on (lambda, z, v) with the factors in t (see module
-    docstring). Returns (lambda, residual)."""
+    docstring). Returns (lambda, residual, converged): converged below tol, or below 1e3 tol
+    where the residual no longer falls (its rounding floor)."""
     res = np.inf
+    last = np.inf
     R, s = d.shape
     for _step in range(steps):
         _matvec(c, z, cz)
@@ -288,25 +290,48 @@ def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, di
                 xn += d2[r, j] * (beta[r, j].real ** 2 + beta[r, j].imag ** 2)
         res = np.sqrt(rn / xn) / (abs(lam) + omega) if xn > 0 else np.inf
         if res < tol:
-            break
+            return lam, res, True
+        if res < 1e3 * tol and res > 0.1 * last:
+            return lam, res, True             # at the rounding floor of this residual
+        last = res
         # z <- z - t^-1 T z, v <- v - t^-H T^H v
         _solve(t, piv, dims, info, w, trans_t, trans_n, False)
         for i in range(z.shape[0]):
             z[i] -= w[i]
         _normalise(z)
-        _update_left(P, c, d, t, piv, dims, info, trans_t, trans_n, Q, v, alpha, w, cw)
-    return lam, res
+        # one step on the left vector too: the functional above needs it
+        _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_n, v, alpha,
+                     w, cw, gamma, 0.0, 0)
+    return lam, res, False
 
 
 @njit(cache=True)
-def _update_left(P, c, d, t, piv, dims, info, trans_t, trans_n, Q, v, alpha, w, cw):
-    """v <- v - t^-H T(lambda)^H v (d at lambda), renormalised."""
-    _proj_conj(Q, v, alpha)
-    _apply_th(P, c, d, v, alpha, w, cw)
-    _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
-    for i in range(v.shape[0]):
-        v[i] -= cw[i]
-    _normalise(v)
+def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_n, v, alpha,
+                 w, cw, gamma, tol, steps):
+    """Residual inverse iteration for the left null vector v at the converged lambda (d at
+    lambda) with the factors in t: v <- v - t^-H T(lambda)^H v, until the left residual of A~,
+    ||l^H (A~ - lambda)|| = ||W T^H v|| against ||l||^2 = sum |d alpha|^2, is below tol.
+    Returns that residual."""
+    R, s = d.shape
+    res = np.inf
+    for _ in range(steps + 1):
+        _proj_conj(Q, v, alpha)
+        _apply_th(P, c, d, v, alpha, w, cw)
+        _proj(Q, cw, gamma)
+        rn = 0.0
+        ln = 0.0
+        for r in range(R):
+            for j in range(s):
+                rn += gamma[r, j].real ** 2 + gamma[r, j].imag ** 2
+                ln += d2[r, j] * (alpha[r, j].real ** 2 + alpha[r, j].imag ** 2)
+        res = np.sqrt(rn / ln) / (abs(lam) + omega) if ln > 0 else np.inf
+        if res < tol:
+            break
+        _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
+        for i in range(v.shape[0]):
+            v[i] -= cw[i]
+        _normalise(v)
+    return res
 
 
 @njit(cache=True)
@@ -349,15 +374,11 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
         res = np.sqrt(rn) / (abs(lam) + omega)
         if it >= 1 and res < tol:
             break
-    # left null vector of T(lambda) from the last factors: one inverse-iteration step, then
-    # two residual corrections at the final lambda
+    # left start from the last factors: one inverse-iteration step (polished by the caller)
     if n_lu:
         v[:] = 1.0
         _solve(t, piv, dims, info, v, trans_t, trans_n, True)
         _normalise(v)
-        _fill_d(lam0, kk, omega, lam, d, d2)
-        for _ in range(2):
-            _update_left(P, c, d, t, piv, dims, info, trans_t, trans_n, Q, v, alpha, w, cw)
     _normalise(z)
     return lam, res, n_lu
 
@@ -374,7 +395,8 @@ def correct(lam0, kk, omega, Q, P, c, sigma, x0, tol, max_steps, max_lu):
     Rayleigh-quotient iteration from (sigma, x0) with at most ``max_lu`` LUs.
 
     Returns lam (B,), x and l (B, R, s) unit right/left eigenvectors (modal frame), res (B,)
-    relative residual ||A~ x - lambda x|| / (||x|| (|lambda| + Omega)), lus (B,) LU count.
+    the larger relative residual, ||A~ x - lambda x|| / (||x|| (|lambda| + Omega)) or its left
+    counterpart, lus (B,) LU count.
     """
     B, R, s = x0.shape
     m = c.shape[0]
@@ -403,6 +425,7 @@ def correct(lam0, kk, omega, Q, P, c, sigma, x0, tol, max_steps, max_lu):
     for b in range(B):
         lam = sigma[b]
         res = np.inf
+        done = False
         _fill_d(lam0, kk, omega, lam, d, d2)
         if _factor(Q, P, c, d, t, piv, dims, info):
             lus[b] = 1
@@ -416,18 +439,22 @@ def correct(lam0, kk, omega, Q, P, c, sigma, x0, tol, max_steps, max_lu):
                 v[:] = 1.0
                 _solve(t, piv, dims, info, v, trans_t, trans_n, True)
                 _normalise(v)
-                lam, res = _residual_steps(lam0, kk, omega, Q, P, c, lam, max_steps, tol, d, d2,
-                                           t, piv, dims, info, trans_t, trans_n, z, v, cz, w,
-                                           cw, alpha, beta, gamma)
-        if not res < tol:
+                lam, res, done = _residual_steps(lam0, kk, omega, Q, P, c, lam, max_steps, tol,
+                                                 d, d2, t, piv, dims, info, trans_t, trans_n, z,
+                                                 v, cz, w, cw, alpha, beta, gamma)
+        if not done:
             lam, res, n_lu = _rqi(lam0, kk, omega, Q, P, c, x0[b], sigma[b], max_lu, tol, d,
                                   d2, t, piv, dims, info, trans_t, trans_n, z, v, cz, w, cw,
                                   alpha, gamma)
             lus[b] += n_lu
-        res_out[b] = res
         lam_out[b] = lam
-        # full vectors: x = -(D - lambda)^-1 U C z, l = -conj((D - lambda)^-1) W v
         _fill_d(lam0, kk, omega, lam, d, d2)
+        if lus[b]:
+            res_l = _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t,
+                                 trans_n, v, alpha, w, cw, gamma, tol, 6)
+            res = max(res, res_l if res_l >= tol else 0.0)
+        res_out[b] = res
+        # full vectors: x = -(D - lambda)^-1 U C z, l = -conj((D - lambda)^-1) W v
         _matvec(c, z, cz)
         _proj(P, cz, beta)
         _proj_conj(Q, v, alpha)
