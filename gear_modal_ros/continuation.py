@@ -29,7 +29,7 @@ from numba import njit
 
 from .basis import (BasisSolution, ModeReferences, basis_from_spectrum, content_scores,
                     same_family, select_basis)
-from .hill import HillSpectrum, hyper_matrix_static, solve_dense
+from .hill import hyper_matrix_static, solve_dense
 from .incremental import StructuredHill
 from .system import ElasticReduction
 

@@ -232,6 +232,19 @@ def _inverse_step(Q, P, c, d, x, t, piv, dims, info, trans_t, trans_n, y, w, cw,
 
 
 @njit(cache=True)
+def _relative(gamma, d2, coef, lam, omega):
+    """||gamma|| / ||d coef|| / (|lambda| + Omega): a residual against its vector's norm
+    (||x||^2 = sum |d_rj beta_rj|^2, ||l||^2 = sum |d_rj alpha_rj|^2)."""
+    rn = 0.0
+    vn = 0.0
+    for r in range(gamma.shape[0]):
+        for j in range(gamma.shape[1]):
+            rn += gamma[r, j].real ** 2 + gamma[r, j].imag ** 2
+            vn += d2[r, j] * (coef[r, j].real ** 2 + coef[r, j].imag ** 2)
+    return np.sqrt(rn / vn) / (abs(lam) + omega) if vn > 0 else np.inf
+
+
+@njit(cache=True)
 def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, dims, info,
                     trans_t, trans_n, z, v, cz, w, cw, alpha, beta, gamma):
     """Residual inverse iteration on (lambda, z, v) with the factors in t (see module
@@ -282,13 +295,7 @@ def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, di
         _apply_t(Q, d, z, beta, w)
         _matvec(c, w, cw)
         _proj(P, cw, gamma)
-        rn = 0.0
-        xn = 0.0
-        for r in range(R):
-            for j in range(s):
-                rn += gamma[r, j].real ** 2 + gamma[r, j].imag ** 2
-                xn += d2[r, j] * (beta[r, j].real ** 2 + beta[r, j].imag ** 2)
-        res = np.sqrt(rn / xn) / (abs(lam) + omega) if xn > 0 else np.inf
+        res = _relative(gamma, d2, beta, lam, omega)
         if res < tol:
             return lam, res, True
         if res < 1e3 * tol and res > 0.1 * last:
@@ -318,13 +325,7 @@ def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_
         _proj_conj(Q, v, alpha)
         _apply_th(P, c, d, v, alpha, w, cw)
         _proj(Q, cw, gamma)
-        rn = 0.0
-        ln = 0.0
-        for r in range(R):
-            for j in range(s):
-                rn += gamma[r, j].real ** 2 + gamma[r, j].imag ** 2
-                ln += d2[r, j] * (alpha[r, j].real ** 2 + alpha[r, j].imag ** 2)
-        res = np.sqrt(rn / ln) / (abs(lam) + omega) if ln > 0 else np.inf
+        res = _relative(gamma, d2, alpha, lam, omega)
         if res < tol:
             break
         _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
