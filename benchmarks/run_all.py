@@ -86,7 +86,7 @@ def per_omega(red):
         rows.append((n, t_dense, t_si, t_inc))
         print(f'{n:4d} {A.shape[0]:5d} {t_dense * 1e3:13.2f} ms {t_si * 1e3:15.2f} ms '
               f'{t_inc * 1e3:9.3f} ms {t_dense / t_inc:10.1f}x {t_si / t_inc:9.1f}x'
-              f'   ({inc}/{steps} steps incremental)')
+              f'   ({inc}/{steps} steps incremental, {lus:.1f} LUs per step)')
     return rows
 
 

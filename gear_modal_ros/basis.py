@@ -271,7 +271,7 @@ class BasisSolution:
         return np.einsum('tk,kij->tij', self.phase_factors(t_s), self.left_layers)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _assemble(vec, left, n, basis, refs_left, layers, col0):
     """Normalise the selected elastic eigenvectors and write them into ``layers``.
 
@@ -340,7 +340,8 @@ def basis_from_spectrum(spectrum: HillSpectrum, reduction: ElasticReduction,
     left = (np.ascontiguousarray(spectrum.left[sel]) if spectrum.left is not None
             else np.zeros((0,) + vec.shape[1:], dtype=complex))
     layers, nf_rigid, jordan = _rigid_part(reduction, n)
-    dl_el, nf_el, sc = _assemble(vec, left, n, reduction.basis, refs.left, layers, 2 * p)
+    dl_el, nf_el, sc = _assemble(vec, left, n, np.ascontiguousarray(reduction.basis),
+                                 np.ascontiguousarray(refs.left), layers, 2 * p)
     lam = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.eigenvalues[sel]])
     dl = np.concatenate([np.zeros(2 * p, dtype=complex), dl_el])
     if spectrum.left is None:

@@ -107,12 +107,12 @@ def _shared_pairs(lam: np.ndarray, x: np.ndarray, om: float) -> list:
                                                    np.ascontiguousarray(x), float(om))]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _abs2(z):
     return z.real * z.real + z.imag * z.imag
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _shared_pairs_kernel(lam, x, om):
     L, R, s = x.shape
     out = []
@@ -136,7 +136,7 @@ def _shared_pairs_kernel(lam, x, om):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _contested_members(lam, x, psi, lam0, pred, om, margin, own_in):
     """Members (f, m) whose approximate selection cost for some label j comes within
     ``margin`` of ``own_in[j]``, or where that is NaN, of label j's own tracked member
@@ -517,3 +517,13 @@ class ContinuationTracker:
         return SweepResult(om, self.n, np.array(lam), np.array(dl), np.array(nf), np.array(sc),
                            np.array(b0), self.basis.reference_hz.copy(),
                            list(self.veerings[first_veering:]))
+
+
+def warm_up() -> None:
+    """Build (first run) or load (numba's on-disk cache) the compiled kernels of the
+    incremental path on a tiny chain, so a first real update does not wait for the compiler
+    (about 20 s once per installation, well under 1 s to load afterwards)."""
+    from .generator import torsional_chain
+    tr = ContinuationTracker(torsional_chain(3, 1).system().elastic(), 2)
+    tr.update(500.0)
+    tr.update(500.5)

@@ -68,6 +68,7 @@ class StructuredHill:
         self._perm = (perm if self.s % 2 == 0 and np.allclose(np.conj(self.psi), self.psi[:, perm],
                                                               rtol=0, atol=1e-12) else None)
         self.factorisations = 0                            # LUs of T so far (diagnostics)
+        self.full_space_fallbacks = 0                      # eigenpairs the kernel handed back
         self._kernel_args = (np.ascontiguousarray(self.lam0), k.astype(float),
                              np.ascontiguousarray(self.Wt), np.ascontiguousarray(self.Ut),
                              np.ascontiguousarray(self.C))
@@ -162,17 +163,28 @@ class StructuredHill:
             lam0, kk, float(omega), q, p, c, np.ascontiguousarray(sigma, dtype=complex),
             np.ascontiguousarray(x0, dtype=complex), tol, 3, 30)
         self.factorisations += int(lus.sum())
-        return lam, x, xl, res < 1e3 * tol, res
+        ok = res < 1e3 * tol
+        if not ok.all():
+            # a mode nearly decoupled from the meshes has W^T x ~ 0: the small-space form of
+            # the kernel loses it, the full-space iteration does not
+            bad = np.nonzero(~ok)[0]
+            with np.errstate(divide='ignore', invalid='ignore'):   # singular shift: no result
+                lb, xb, okb, rb = self.refine(omega, sigma[bad], np.asarray(x0)[bad], tol=tol)
+                lam[bad], x[bad], ok[bad], res[bad] = lb, xb, okb, rb
+                self.full_space_fallbacks += len(bad)
+                xl[bad] = self.left_vectors(omega, lb, xb, steps=2, full=True)
+        return lam, x, xl, ok, res
 
-    def left_vectors(self, omega, lam, start, steps: int = 1):
+    def left_vectors(self, omega, lam, start, steps: int = 1, full: bool = False):
         """Left eigenvectors (modal frame) at converged eigenvalues ``lam``.
 
         With v the left null vector of T(lambda) = I + G(lambda) C (size (2n+1) M), the left
         eigenvector of A~ is l^H = -v^H W~^T (D - lambda)^-1, so only the small system is
         solved. ``start`` (previous left vectors) only fixes the phase; ``steps`` is unused for
-        one mesh and the number of adjoint inverse-iteration steps otherwise.
+        one mesh and the number of adjoint inverse-iteration steps otherwise (or with ``full``,
+        which iterates in the full space whatever the number of meshes).
         """
-        if self.M != 1:
+        if self.M != 1 or full:
             sigma = lam * (1 + 1e-11) + 1e-11
             y = start
             for _ in range(steps):
@@ -224,7 +236,7 @@ class StructuredHill:
         return HillSpectrum(omega, self.n, lam, r, l)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _interleave_conjugates(lam, x, xl, perm):
     B, R, s = x.shape
     lo = np.empty(2 * B, dtype=np.complex128)

@@ -136,3 +136,25 @@ def test_mode_references_pair_conjugates_with_repeated_frequencies():
     assert np.all(w[0::2].imag > 0)
     np.testing.assert_array_equal(w[1::2], np.conj(w[0::2]))
     np.testing.assert_array_equal(v[:, 1::2], np.conj(v[:, 0::2]))
+
+
+def test_nearly_decoupled_mode_matches_dense():
+    """A chain mode with almost no mesh participation (W^T x ~ 1e-10) is handed from the
+    compiled small-space kernel to the full-space iteration and still matches the dense solve.
+    Its harmonic blocks are ~1e-10 of the stationary one (NF ~ 1e9): there neither solver
+    resolves NF to 1e-6 (rounding of a block that small), so those NF are compared to 1e-3."""
+    red = torsional_chain(20, 2).system().elastic()
+    omegas = 800.0 + 0.5 * np.arange(0, 11)
+    inc = ContinuationTracker(red, 4)
+    r = inc.sweep(omegas)
+    d = ContinuationTracker(red, 4, incremental=False).sweep(omegas)
+    assert inc.structured.full_space_fallbacks > 0
+    assert inc.stats['incremental'] >= 8
+    lam_rel = np.abs(r.eigenvalues - d.eigenvalues) / np.maximum(np.abs(d.eigenvalues), 1)
+    assert lam_rel.max() < 1e-8
+    fin = np.isfinite(d.nf)
+    np.testing.assert_array_equal(np.isfinite(r.nf), fin)
+    rel = np.abs(r.nf[fin] - d.nf[fin]) / d.nf[fin]
+    small = d.nf[fin] < 1e6
+    assert rel[small].max() < 1e-6
+    assert rel[~small].max() < 1e-3
