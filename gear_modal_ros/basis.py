@@ -342,8 +342,10 @@ def basis_from_spectrum(spectrum: HillSpectrum, reduction: ElasticReduction,
     layers, nf_rigid, jordan = _rigid_part(reduction, n)
     dl_el, nf_el, sc = _assemble(vec, left, n, np.ascontiguousarray(reduction.basis),
                                  np.ascontiguousarray(refs.left), layers, 2 * p)
-    lam = np.concatenate([np.zeros(2 * p, dtype=complex), spectrum.eigenvalues[sel]])
-    dl = np.concatenate([np.zeros(2 * p, dtype=complex), dl_el])
+    lam = np.zeros(2 * p + len(sel), dtype=complex)
+    lam[2 * p:] = spectrum.eigenvalues[sel]
+    dl = np.zeros_like(lam)
+    dl[2 * p:] = dl_el
     if spectrum.left is None:
         dl[:] = np.nan
     ref_hz = np.concatenate([np.zeros(2 * p), refs.eigenvalues.imag / (2 * np.pi)])

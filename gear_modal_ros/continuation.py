@@ -188,6 +188,25 @@ def _contested_members(lam, x, psi, lam0, pred, om, margin, own_in):
     return out, own
 
 
+@njit(cache=True, error_model='numpy')
+def _may_cross(im0, om0, im1, om1, n):
+    """Quick test for :meth:`ContinuationTracker._veerings_between`: Im(lambda_a - lambda_b)
+    + k Omega changes sign for some k != 0, |k| <= n, only if k lies between -Im(.)/Omega at
+    the two ends."""
+    L = im0.shape[0]
+    for a in range(L):
+        for b in range(L):
+            if a == b:
+                continue
+            u0 = (im0[b] - im0[a]) / om0
+            u1 = (im1[b] - im1[a]) / om1
+            lo = np.ceil(min(u0, u1))
+            hi = np.floor(max(u0, u1))
+            if hi >= lo and (lo != 0 or hi != 0) and hi >= -n and lo <= n:
+                return True
+    return False
+
+
 def _shared_family(lam: np.ndarray, x: np.ndarray, om: float) -> bool:
     return bool(_shared_pairs(lam, x, om))
 
@@ -462,12 +481,8 @@ class ContinuationTracker:
         """Coincidences w_a + k Omega = w_b passed between two solutions (sign change of
         Im(lambda_a + i k Omega - lambda_b)) where NF_(a,k) < nf_veering."""
         el = new.elastic_modes
-        # quick test first: Im(lambda_a - lambda_b) + k Omega changes sign for some k != 0 only
-        # if k lies between -Im(.)/Omega at the two ends
-        u0 = (old.eigenvalues[el][None, :] - old.eigenvalues[el][:, None]).imag / old.omega_rad_s
-        u1 = (new.eigenvalues[el][None, :] - new.eigenvalues[el][:, None]).imag / new.omega_rad_s
-        lo, hi = np.ceil(np.minimum(u0, u1)), np.floor(np.maximum(u0, u1))
-        if not np.any((hi >= lo) & ((lo != 0) | (hi != 0)) & (hi >= -new.n) & (lo <= new.n)):
+        if not _may_cross(old.eigenvalues[el].imag, old.omega_rad_s, new.eigenvalues[el].imag,
+                          new.omega_rad_s, new.n):
             return []
         k = new.harmonics
         ref = new.reference_hz
