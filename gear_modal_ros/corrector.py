@@ -84,6 +84,19 @@ def _fill_d(lam0, kk, omega, lam, d, d2):
 
 
 @njit(cache=True, error_model='numpy')
+def _fill_d_shift(lam0, kk, omega, lam, d, d2):
+    """:func:`_fill_d` at a shift for a factorisation: nudged by 1e-12 (|lambda| + Omega) where
+    lambda sits exactly on a pole lambda_j - i r Omega (a mode decoupled from the meshes has
+    its eigenvalue there). Returns the shift used."""
+    _fill_d(lam0, kk, omega, lam, d, d2)
+    if np.all(np.isfinite(d2)) and d2.max() < 1e300:
+        return lam
+    mu = lam + 1e-12 * (abs(lam) + omega) * (1 + 1j)
+    _fill_d(lam0, kk, omega, mu, d, d2)
+    return mu
+
+
+@njit(cache=True, error_model='numpy')
 def _matvec(c, z, out):
     m = c.shape[0]
     for i in range(m):
@@ -127,6 +140,19 @@ def _proj(P, u, out):
             acc = 0j
             for a in range(M):
                 acc += P[j, a] * u[r * M + a]
+            out[r, j] = acc
+
+
+@njit(cache=True, error_model='numpy')
+def _proj_c(Q, u, out):
+    """out_rj = sum_a conj(Q_ja) u_(r,a): conj(W) u, the adjoint's counterpart of W^T."""
+    R, s = out.shape
+    M = Q.shape[1]
+    for r in range(R):
+        for j in range(s):
+            acc = 0j
+            for a in range(M):
+                acc += np.conj(Q[j, a]) * u[r * M + a]
             out[r, j] = acc
 
 
@@ -317,14 +343,15 @@ def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_
                  w, cw, gamma, tol, steps):
     """Residual inverse iteration for the left null vector v at the converged lambda (d at
     lambda) with the factors in t: v <- v - t^-H T(lambda)^H v, until the left residual of A~,
-    ||l^H (A~ - lambda)|| = ||W T^H v|| against ||l||^2 = sum |d alpha|^2, is below tol.
+    ||l^H (A~ - lambda)|| = ||conj(W) T^H v|| against ||l||^2 = sum |d alpha|^2, is below
+    tol.
     Returns that residual."""
     R, s = d.shape
     res = np.inf
     for _ in range(steps + 1):
         _proj_conj(Q, v, alpha)
         _apply_th(P, c, d, v, alpha, w, cw)
-        _proj(Q, cw, gamma)
+        _proj_c(Q, cw, gamma)                   # l^H (A~ - lambda) = -(conj(W) T^H v)^H
         res = _relative(gamma, d2, alpha, lam, omega)
         if res < tol:
             break
@@ -337,20 +364,22 @@ def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_
 
 @njit(cache=True, error_model='numpy')
 def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, info,
-         trans_t, trans_n, z, v, cz, w, cw, alpha, tmp):
+         trans_t, trans_n, x, l, z, cz, w, cw, tmp):
     """Rayleigh-quotient iteration in the full space (each step one LU of T), the robust
-    fallback when the prediction is poor. Leaves z = W^T x and the left null vector v.
-    Returns (lambda, residual, LU count)."""
+    fallback when the prediction is poor, and the left vector by inverse iteration on the
+    adjoint with the last factors. Works on full vectors throughout, so it also holds modes
+    nearly decoupled from the meshes (W^T x ~ 0), which the small-space form cannot.
+    Writes unit x and l; returns (lambda, larger relative residual, LU count)."""
     R, s = x0.shape
-    x = x0.copy()
     y = np.empty((R, s), dtype=np.complex128)
+    x[:] = x0
     lam = sigma
     res = np.inf
     n_lu = 0
     if _normalise(x.ravel()) == 0.0:
         return lam, res, n_lu
     for it in range(max_lu):
-        _fill_d(lam0, kk, omega, lam, d, d2)
+        mu = _fill_d_shift(lam0, kk, omega, lam, d, d2)
         if not _factor(Q, P, c, d, t, piv, dims, info):
             break
         n_lu += 1
@@ -358,30 +387,73 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
                                 tmp)
         if not yy > 0:
             break
-        lam = lam + num / yy
+        lam = mu + num / yy
         ny = np.sqrt(yy)
         for r in range(R):
             for j in range(s):
                 x[r, j] = y[r, j] / ny
-        # residual of (lambda, x): (D - lambda) x + U C W^T x
+        res = _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, False)
+        if it >= 1 and res < tol:
+            break
+    if n_lu == 0:
+        return lam, res, n_lu
+    # left: (A~ - mu)^-H by Woodbury with the factors of T(mu) (d still at mu):
+    # E^-H b - E^-H conj(W) T^-H C^H U^H E^-H b, E = D - mu
+    l[:] = x
+    res_l = np.inf
+    for _ in range(4):
+        for r in range(R):
+            for j in range(s):
+                y[r, j] = np.conj(d[r, j]) * l[r, j]
+        _proj_t_conj(P, y, w)                   # U^H y0
+        _matvec_h(c, w, cw)
+        _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
+        _proj_c(Q, cw, tmp)                     # conj(W) t
+        for r in range(R):
+            for j in range(s):
+                l[r, j] = y[r, j] - np.conj(d[r, j]) * tmp[r, j]
+        _normalise(l.ravel())
+        res_l = _full_residual(lam0, kk, omega, Q, P, c, lam, l, z, cz, tmp, True)
+        if res_l < tol:
+            break
+    if not res_l <= res:                        # NaN-safe max: NaN is not converged
+        res = res_l
+    return lam, res, n_lu
+
+
+@njit(cache=True, error_model='numpy')
+def _proj_t_conj(P, y, out):
+    """out_(r,a) = sum_j conj(P_ja) y_rj: U^H y."""
+    R, s = y.shape
+    M = P.shape[1]
+    for r in range(R):
+        for a in range(M):
+            acc = 0j
+            for j in range(s):
+                acc += np.conj(P[j, a]) * y[r, j]
+            out[r * M + a] = acc
+
+
+@njit(cache=True, error_model='numpy')
+def _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, left):
+    """||A~ x - lambda x|| (or, ``left``, ||A~^H x - conj(lambda) x||) / (|lambda| + Omega)
+    for a unit x: D x + U C W^T x, or D^H x + conj(W) C^H U^H x."""
+    R, s = x.shape
+    if left:
+        _proj_t_conj(P, x, z)
+        _matvec_h(c, z, cz)
+        _proj_c(Q, cz, tmp)
+    else:
         _proj_t(Q, x, z)
         _matvec(c, z, cz)
         _proj(P, cz, tmp)
-        rn = 0.0
-        for r in range(R):
-            for j in range(s):
-                e = (lam0[j] - 1j * kk[r] * omega - lam) * x[r, j] + tmp[r, j]
-                rn += e.real * e.real + e.imag * e.imag
-        res = np.sqrt(rn) / (abs(lam) + omega)
-        if it >= 1 and res < tol:
-            break
-    # left start from the last factors: one inverse-iteration step (polished by the caller)
-    if n_lu:
-        v[:] = 1.0
-        _solve(t, piv, dims, info, v, trans_t, trans_n, True)
-        _normalise(v)
-    _normalise(z)
-    return lam, res, n_lu
+    rn = 0.0
+    for r in range(R):
+        for j in range(s):
+            dj = lam0[j] - 1j * kk[r] * omega - lam
+            e = (np.conj(dj) if left else dj) * x[r, j] + tmp[r, j]
+            rn += e.real * e.real + e.imag * e.imag
+    return np.sqrt(rn) / (abs(lam) + omega)
 
 
 @njit(cache=True, error_model='numpy')
@@ -445,15 +517,18 @@ def correct(lam0, kk, omega, Q, P, c, sigma, x0, tol, max_steps, max_lu):
                                                  v, cz, w, cw, alpha, beta, gamma)
         if not done:
             lam, res, n_lu = _rqi(lam0, kk, omega, Q, P, c, x0[b], sigma[b], max_lu, tol, d,
-                                  d2, t, piv, dims, info, trans_t, trans_n, z, v, cz, w, cw,
-                                  alpha, gamma)
+                                  d2, t, piv, dims, info, trans_t, trans_n, x_out[b], l_out[b],
+                                  z, cz, w, cw, gamma)
             lus[b] += n_lu
+            lam_out[b] = lam
+            res_out[b] = res
+            continue
         lam_out[b] = lam
         _fill_d(lam0, kk, omega, lam, d, d2)
-        if lus[b]:
-            res_l = _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t,
-                                 trans_n, v, alpha, w, cw, gamma, tol, 6)
-            res = max(res, res_l if res_l >= tol else 0.0)
+        res_l = _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t,
+                             trans_n, v, alpha, w, cw, gamma, tol, 6)
+        if not res_l < tol and not res_l <= res:     # NaN-safe: NaN is not converged
+            res = res_l
         res_out[b] = res
         # full vectors: x = -(D - lambda)^-1 U C z, l = -conj((D - lambda)^-1) W v
         _matvec(c, z, cz)

@@ -139,17 +139,19 @@ def test_mode_references_pair_conjugates_with_repeated_frequencies():
 
 
 def test_nearly_decoupled_mode_matches_dense():
-    """A chain mode with almost no mesh participation (W^T x ~ 1e-10) is handed from the
-    compiled small-space kernel to the full-space iteration and still matches the dense solve.
-    Its harmonic blocks are ~1e-10 of the stationary one (NF ~ 1e9): there neither solver
-    resolves NF to 1e-6 (rounding of a block that small), so those NF are compared to 1e-3."""
+    """A chain mode with almost no mesh participation (W^T x ~ 1e-10) cannot be written in
+    the kernel's small space; its full-space Rayleigh-quotient path takes it, and the result
+    matches the dense solve. Its harmonic blocks are ~1e-10 of the stationary one (NF ~ 1e9):
+    there neither solver resolves NF to 1e-6 (rounding of a block that small), so those NF
+    are compared to 1e-3."""
     red = torsional_chain(20, 2).system().elastic()
     omegas = 800.0 + 0.5 * np.arange(0, 11)
     inc = ContinuationTracker(red, 4)
     r = inc.sweep(omegas)
     d = ContinuationTracker(red, 4, incremental=False).sweep(omegas)
-    assert inc.structured.full_space_fallbacks > 0
-    assert inc.stats['incremental'] >= 8
+    labels = len(inc._pos)
+    assert inc.stats['incremental'] == len(omegas) - 1
+    assert inc.structured.factorisations > labels * (len(omegas) - 1)   # fallback LUs ran
     lam_rel = np.abs(r.eigenvalues - d.eigenvalues) / np.maximum(np.abs(d.eigenvalues), 1)
     assert lam_rel.max() < 1e-8
     fin = np.isfinite(d.nf)
