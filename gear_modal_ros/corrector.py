@@ -131,28 +131,17 @@ def _normalise(v):
 
 
 @njit(cache=True, error_model='numpy')
-def _proj(P, u, out):
-    """out_rj = sum_a P_ja u_(r,a) (u of length (2n+1) M)."""
+def _proj(P, u, out, conj=False):
+    """out_rj = sum_a P_ja u_(r,a) (u of length (2n+1) M): U u for P = U~, W u for Q;
+    with ``conj``, sum_a conj(P_ja) u_(r,a) (conj(W) u, the adjoint's counterpart)."""
     R, s = out.shape
     M = P.shape[1]
     for r in range(R):
         for j in range(s):
             acc = 0j
             for a in range(M):
-                acc += P[j, a] * u[r * M + a]
-            out[r, j] = acc
-
-
-@njit(cache=True, error_model='numpy')
-def _proj_c(Q, u, out):
-    """out_rj = sum_a conj(Q_ja) u_(r,a): conj(W) u, the adjoint's counterpart of W^T."""
-    R, s = out.shape
-    M = Q.shape[1]
-    for r in range(R):
-        for j in range(s):
-            acc = 0j
-            for a in range(M):
-                acc += np.conj(Q[j, a]) * u[r * M + a]
+                pa = np.conj(P[j, a]) if conj else P[j, a]
+                acc += pa * u[r * M + a]
             out[r, j] = acc
 
 
@@ -351,7 +340,7 @@ def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_
     for _ in range(steps + 1):
         _proj_conj(Q, v, alpha)
         _apply_th(P, c, d, v, alpha, w, cw)
-        _proj_c(Q, cw, gamma)                   # l^H (A~ - lambda) = -(conj(W) T^H v)^H
+        _proj(Q, cw, gamma, True)                   # l^H (A~ - lambda) = -(conj(W) T^H v)^H
         res = _relative(gamma, d2, alpha, lam, omega)
         if res < tol:
             break
@@ -408,7 +397,7 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
         _proj_t_conj(P, y, w)                   # U^H y0
         _matvec_h(c, w, cw)
         _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
-        _proj_c(Q, cw, tmp)                     # conj(W) t
+        _proj(Q, cw, tmp, True)                     # conj(W) t
         for r in range(R):
             for j in range(s):
                 l[r, j] = y[r, j] - np.conj(d[r, j]) * tmp[r, j]
@@ -442,7 +431,7 @@ def _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, left):
     if left:
         _proj_t_conj(P, x, z)
         _matvec_h(c, z, cz)
-        _proj_c(Q, cz, tmp)
+        _proj(Q, cz, tmp, True)
     else:
         _proj_t(Q, x, z)
         _matvec(c, z, cz)
