@@ -39,16 +39,19 @@ for _name in ('zgetrf', 'zgetrs'):
                   get_cython_function_address('scipy.linalg.cython_lapack', _name))
 _zgetrf = types.ExternalFunction('gear_modal_zgetrf', types.void(*(_VP,) * 6))
 _zgetrs = types.ExternalFunction('gear_modal_zgetrs', types.void(*(_VP,) * 9))
+# reassociation and contraction let LLVM vectorise the complex loops; NaN and inf keep their
+# meaning (the convergence tests rely on NaN comparing false)
+_FAST = {'reassoc', 'contract', 'arcp', 'nsz'}
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _lu(t, ipiv, dims, info):
     """LU of t in place; False if singular or failed."""
     _zgetrf(dims.ctypes, dims.ctypes, t.ctypes, dims.ctypes, ipiv.ctypes, info.ctypes)
     return info[0] == 0
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _solve(t, ipiv, dims, info, b, trans_t, trans_n, adjoint):
     """b <- t^-1 b, or t^-H b when ``adjoint``, from the factors of :func:`_lu`."""
     one = dims.copy()
@@ -65,7 +68,7 @@ def _solve(t, ipiv, dims, info, b, trans_t, trans_n, adjoint):
                 b.ctypes, dims.ctypes, info.ctypes)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _recip(lam0_j, kr_omega, lam):
     """1 / (lambda_j - i r Omega - lambda) and its squared modulus, by hand (numba's complex
     division rescales)."""
@@ -75,7 +78,7 @@ def _recip(lam0_j, kr_omega, lam):
     return complex(re * den, -im * den), den
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _fill_d(lam0, kk, omega, lam, d, d2):
     """d_rj = 1 / (lambda_j - i r Omega - lambda), d2_rj = |d_rj|^2."""
     for r in range(d.shape[0]):
@@ -83,7 +86,7 @@ def _fill_d(lam0, kk, omega, lam, d, d2):
             d[r, j], d2[r, j] = _recip(lam0[j], kk[r] * omega, lam)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _fill_d_shift(lam0, kk, omega, lam, d, d2):
     """:func:`_fill_d` at a shift for a factorisation: nudged by 1e-12 (|lambda| + Omega) where
     lambda sits exactly on a pole lambda_j - i r Omega (a mode decoupled from the meshes has
@@ -96,7 +99,7 @@ def _fill_d_shift(lam0, kk, omega, lam, d, d2):
     return mu
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _matvec(c, z, out):
     m = c.shape[0]
     for i in range(m):
@@ -106,7 +109,7 @@ def _matvec(c, z, out):
         out[i] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _matvec_h(c, z, out):
     """out = C^H z."""
     m = c.shape[0]
@@ -118,7 +121,7 @@ def _matvec_h(c, z, out):
             out[i] += np.conj(c[k, i]) * zk
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _normalise(v):
     acc = 0.0
     for i in range(v.shape[0]):
@@ -130,7 +133,7 @@ def _normalise(v):
     return nv
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _proj(P, u, out, conj=False):
     """out_rj = sum_a P_ja u_(r,a) (u of length (2n+1) M): U u for P = U~, W u for Q;
     with ``conj``, sum_a conj(P_ja) u_(r,a) (conj(W) u, the adjoint's counterpart)."""
@@ -145,7 +148,7 @@ def _proj(P, u, out, conj=False):
             out[r, j] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _proj_t(Q, y, out):
     """out_(r,a) = sum_j Q_ja y_rj: W^T y."""
     R, s = y.shape
@@ -158,7 +161,7 @@ def _proj_t(Q, y, out):
             out[r * M + a] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _factor(Q, P, c, d, t, piv, dims, info):
     """LU of T = I + G C into t, G_r = sum_j d_rj Q_j P_j^T. False if singular."""
     R, s = d.shape
@@ -181,7 +184,7 @@ def _factor(Q, P, c, d, t, piv, dims, info):
     return _lu(t, piv, dims, info)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _apply_t(Q, d, z, beta, out):
     """out = T z = z + G C z, with beta_rj = P_j . (C z)_r precomputed."""
     R, s = d.shape
@@ -194,7 +197,7 @@ def _apply_t(Q, d, z, beta, out):
             out[r * M + a] = z[r * M + a] + acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _apply_th(P, c, d, v, alpha, tmp, out):
     """out = T^H v = v + C^H G^H v, with alpha_rj = Q_j . conj(v_r) precomputed."""
     R, s = d.shape
@@ -210,7 +213,7 @@ def _apply_th(P, c, d, v, alpha, tmp, out):
         out[i] += v[i]
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _proj_conj(Q, v, out):
     """alpha_rj = sum_a conj(v_(r,a)) Q_ja."""
     R, s = out.shape
@@ -223,7 +226,7 @@ def _proj_conj(Q, v, out):
             out[r, j] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _inverse_step(Q, P, c, d, x, t, piv, dims, info, trans_t, trans_n, y, w, cw, tmp):
     """y = (A~ - lambda)^-1 x by Woodbury with the factors of T(lambda) in t and d at lambda:
     y0 = (D - lambda)^-1 x, y = y0 - (D - lambda)^-1 U C T^-1 W^T y0. Returns (y^H x, y^H y);
@@ -246,7 +249,7 @@ def _inverse_step(Q, P, c, d, x, t, piv, dims, info, trans_t, trans_n, y, w, cw,
     return num, yy
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _relative(gamma, d2, coef, lam, omega):
     """||gamma|| / ||d coef|| / (|lambda| + Omega): a residual against its vector's norm
     (||x||^2 = sum |d_rj beta_rj|^2, ||l||^2 = sum |d_rj alpha_rj|^2)."""
@@ -259,7 +262,7 @@ def _relative(gamma, d2, coef, lam, omega):
     return np.sqrt(rn / vn) / (abs(lam) + omega) if vn > 0 else np.inf
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, dims, info,
                     trans_t, trans_n, z, v, cz, w, cw, alpha, beta, gamma):
     """Residual inverse iteration on (lambda, z, v) with the factors in t (see module
@@ -327,7 +330,7 @@ def _residual_steps(lam0, kk, omega, Q, P, c, lam, steps, tol, d, d2, t, piv, di
     return lam, res, False
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_n, v, alpha,
                  w, cw, gamma, tol, steps):
     """Residual inverse iteration for the left null vector v at the converged lambda (d at
@@ -351,7 +354,7 @@ def _left_polish(lam, omega, Q, P, c, d, d2, t, piv, dims, info, trans_t, trans_
     return res
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, info,
          trans_t, trans_n, x, l, z, cz, w, cw, tmp):
     """Rayleigh-quotient iteration in the full space (each step one LU of T), the robust
@@ -410,7 +413,7 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
     return lam, res, n_lu
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _proj_t_conj(P, y, out):
     """out_(r,a) = sum_j conj(P_ja) y_rj: U^H y."""
     R, s = y.shape
@@ -423,7 +426,7 @@ def _proj_t_conj(P, y, out):
             out[r * M + a] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, left):
     """||A~ x - lambda x|| (or, ``left``, ||A~^H x - conj(lambda) x||) / (|lambda| + Omega)
     for a unit x: D x + U C W^T x, or D^H x + conj(W) C^H U^H x."""
@@ -445,7 +448,7 @@ def _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, left):
     return np.sqrt(rn) / (abs(lam) + omega)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def correct(lam0, kk, omega, Q, P, c, sigma, x0, tol, max_steps, max_lu):
     """Correct B eigenpairs of A~ from predictions.
 
