@@ -207,10 +207,6 @@ def _may_cross(im0, om0, im1, om1, n):
     return False
 
 
-def _shared_family(lam: np.ndarray, x: np.ndarray, om: float) -> bool:
-    return bool(_shared_pairs(lam, x, om))
-
-
 def _conjugate_partner(j: int, ref_hz: np.ndarray) -> int:
     """Index of the conjugate partner of elastic mode j (pairs are adjacent in label order)."""
     if ref_hz[j] > 0:
@@ -417,7 +413,9 @@ class ContinuationTracker:
             return None
         # every member that could beat a label's chosen eigenpair must have been a candidate
         # (a label may have had to give way, so its choice can cost more than its own member)
-        chosen = self._approx_costs(lam_u[sel], x_u[sel], predicted, om)
+        _, chosen = _contested_members(lam_u[sel], np.ascontiguousarray(x_u[sel]), sh.psi,
+                                       self.refs.eigenvalues, pred_c, om, self.MEMBER_MARGIN,
+                                       np.full(L, np.nan))
         fm2, _ = _contested_members(lam_all, x_all, sh.psi, self.refs.eigenvalues, pred_c, om,
                                     self.MEMBER_MARGIN, chosen)
         if not set(fm2) <= set(fm) | {(f, n) for f in range(L)}:
@@ -454,17 +452,6 @@ class ContinuationTracker:
                 keep.append((a, c))
         self.stats['loose family alarms cleared'] += len(pairs) - len(keep)
         return keep
-
-    def _approx_costs(self, lam, x, predicted, om):
-        """The approximate selection cost of label j for eigenpair j (modal vectors (L, 2n+1,
-        s)), as :func:`_contested_members` computes it."""
-        sh, n = self.structured, self.n
-        r = sh.to_state(x)
-        energy = np.einsum('pks,pks->p', r.conj(), r).real
-        j = np.arange(len(lam))
-        return (-np.abs(x[j, n, j]) ** 2 / energy
-                + 0.5 * np.abs(lam - self.refs.eigenvalues) / om
-                + 1e-3 * np.abs(lam - predicted) / om)
 
     def _same_family(self, la, lc, xa, xc, om) -> bool:
         """The dense selection's family test (:func:`basis.same_family`) on modal vectors."""

@@ -149,15 +149,17 @@ def _proj(P, u, out, conj=False):
 
 
 @njit(cache=True, error_model='numpy', fastmath=_FAST)
-def _proj_t(Q, y, out):
-    """out_(r,a) = sum_j Q_ja y_rj: W^T y."""
+def _proj_t(Q, y, out, conj=False):
+    """out_(r,a) = sum_j Q_ja y_rj: W^T y for Q = W~; with ``conj``, sum_j conj(Q_ja) y_rj
+    (U^H y for Q = U~)."""
     R, s = y.shape
     M = Q.shape[1]
     for r in range(R):
         for a in range(M):
             acc = 0j
             for j in range(s):
-                acc += Q[j, a] * y[r, j]
+                qa = np.conj(Q[j, a]) if conj else Q[j, a]
+                acc += qa * y[r, j]
             out[r * M + a] = acc
 
 
@@ -397,7 +399,7 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
         for r in range(R):
             for j in range(s):
                 y[r, j] = np.conj(d[r, j]) * l[r, j]
-        _proj_t_conj(P, y, w)                   # U^H y0
+        _proj_t(P, y, w, True)                  # U^H y0
         _matvec_h(c, w, cw)
         _solve(t, piv, dims, info, cw, trans_t, trans_n, True)
         _proj(Q, cw, tmp, True)                     # conj(W) t
@@ -414,25 +416,12 @@ def _rqi(lam0, kk, omega, Q, P, c, x0, sigma, max_lu, tol, d, d2, t, piv, dims, 
 
 
 @njit(cache=True, error_model='numpy', fastmath=_FAST)
-def _proj_t_conj(P, y, out):
-    """out_(r,a) = sum_j conj(P_ja) y_rj: U^H y."""
-    R, s = y.shape
-    M = P.shape[1]
-    for r in range(R):
-        for a in range(M):
-            acc = 0j
-            for j in range(s):
-                acc += np.conj(P[j, a]) * y[r, j]
-            out[r * M + a] = acc
-
-
-@njit(cache=True, error_model='numpy', fastmath=_FAST)
 def _full_residual(lam0, kk, omega, Q, P, c, lam, x, z, cz, tmp, left):
     """||A~ x - lambda x|| (or, ``left``, ||A~^H x - conj(lambda) x||) / (|lambda| + Omega)
     for a unit x: D x + U C W^T x, or D^H x + conj(W) C^H U^H x."""
     R, s = x.shape
     if left:
-        _proj_t_conj(P, x, z)
+        _proj_t(P, x, z, True)
         _matvec_h(c, z, cz)
         _proj(Q, cz, tmp, True)
     else:

@@ -68,7 +68,6 @@ class StructuredHill:
         self._perm = (perm if self.s % 2 == 0 and np.allclose(np.conj(self.psi), self.psi[:, perm],
                                                               rtol=0, atol=1e-12) else None)
         self.factorisations = 0                            # LUs of T so far (diagnostics)
-        self.full_space_fallbacks = 0                      # eigenpairs the kernel handed back
         self._kernel_args = (np.ascontiguousarray(self.lam0), k.astype(float),
                              np.ascontiguousarray(self.Wt), np.ascontiguousarray(self.Ut),
                              np.ascontiguousarray(self.C))
@@ -171,7 +170,6 @@ class StructuredHill:
             with np.errstate(divide='ignore', invalid='ignore'):   # singular shift: no result
                 lb, xb, okb, rb = self.refine(omega, sigma[bad], np.asarray(x0)[bad], tol=tol)
                 lam[bad], x[bad], ok[bad], res[bad] = lb, xb, okb, rb
-                self.full_space_fallbacks += len(bad)
                 xl[bad] = self.left_vectors(omega, lb, xb, steps=2, full=True)
         return lam, x, xl, ok, res
 
