@@ -168,3 +168,23 @@ def test_tests_mirror_the_layout():
     here = Path(__file__).resolve().parent
     dirs = {p.name for p in here.iterdir() if p.is_dir() and not p.name.startswith(('.', '_'))}
     assert {'core', 'gears', 'model', 'monitor', 'io', 'ros', 'app'} <= dirs
+
+
+def test_functions_fit_on_a_screen():
+    """No function outside the compiled kernels has more than 60 lines of code (its
+    docstring not counted)."""
+    long = []
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            if any('njit' in ast.unparse(d) for d in node.decorator_list):
+                continue
+            body = node.body
+            if isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                body = body[1:] or body
+            lines = node.end_lineno - body[0].lineno + 1
+            if lines > 60:
+                long.append(f'{path.relative_to(PKG.parent)}:{node.lineno}: {node.name} '
+                            f'({lines} lines)')
+    assert not long, '\n'.join(long)

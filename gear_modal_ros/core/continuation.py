@@ -234,6 +234,7 @@ class ContinuationTracker:
                               # prediction has left the track: dense
     MEMBER_MARGIN = 0.05      # members within this selection cost of the tracked one: corrected
     MAX_CONTESTED = 24        # more contested members than this: dense
+    CLASH_MARGIN = 0.5        # a family clash among the candidates: members this close too
 
     def __init__(self, reduction: ElasticReduction, n: int, max_step_rad_s: float | None = None,
                  nf_veering: float = 2.0, incremental: bool = True):
@@ -459,9 +460,14 @@ class ContinuationTracker:
         spec = self.structured.spectrum(om, lam_u, x_u, xl_u)
         sel = select_basis(spec, self.refs, pred, resolve_clash=False)
         if sel is None:
-            # the family-distinct optimum may need a member that is no candidate
-            self.stats['dense: family clash among the candidates'] += 1
-            return None
+            # the family-distinct optimum may need a member that is no candidate: widen
+            widened = self._widen_for_clash(om, pred, lam, x, contested, candidates)
+            if widened is None:
+                self.stats['dense: family clash among the candidates'] += 1
+                return None
+            contested, (lam_u, x_u, xl_u), spec = widened
+            sel = select_basis(spec, self.refs, pred, resolve_clash=True)
+            self.stats['family clash resolved among widened candidates'] += 1
         if self._selection_shares_family(om, lam_u[sel], x_u[sel], partners):
             self.stats['dense: contested selection shares a family'] += 1
             return None
@@ -474,6 +480,34 @@ class ContinuationTracker:
             return None
         self.stats['incremental (contested)'] += 1
         return self._accept(om, lam_u, x_u, xl_u, sel)
+
+    def _widen_for_clash(self, om: float, pred, lam, x, contested, candidates):
+        """A family clash among the candidates: correct every member within ``CLASH_MARGIN``
+        of its label's own cost as well, so the family-distinct optimum (a label giving way
+        to a dearer member of another family) is among them (inside a principal region it
+        usually is already: the lock-in partners' families). The caller's rival check still
+        applies. Returns (contested, candidates, spectrum), or None when too much is in reach
+        or a member does not converge."""
+        cost = SELECTION_COST
+        wide, _ = contested_members(lam, x, self.structured.psi, self.refs.eigenvalues, pred,
+                                    om, cost.anchor_weight, cost.prediction_weight,
+                                    self.CLASH_MARGIN, np.full(len(lam), np.nan))
+        have = set(contested)
+        extra = [c for c in wide if c not in have and c[1] != self.n]
+        if len(have) + len(extra) > 2 * self.MAX_CONTESTED:
+            return None
+        if not extra:                       # the optimum is among the candidates already
+            return contested, candidates, self.structured.spectrum(om, *candidates)
+        f_idx = np.array([f for f, _ in extra])
+        shifts = np.array([m - self.n for _, m in extra])
+        x0 = np.stack([_shift(x[f], m) for f, m in zip(f_idx, shifts)])
+        lam_c, x_c, xl_c, ok_c, _ = self.structured.correct(om, lam[f_idx] + 1j * shifts * om,
+                                                            x0)
+        if not ok_c.all():
+            return None
+        cand = tuple(np.concatenate([c, e]) for c, e in zip(candidates, (lam_c, x_c, xl_c)))
+        return (sorted(have | set(extra)), cand,
+                self.structured.spectrum(om, cand[0], cand[1], cand[2]))
 
     def _selection_shares_family(self, om: float, lam, x, partners: bool) -> bool:
         """Do two of the selected eigenpairs (lam, x) share a family? With lock-in partners

@@ -9,6 +9,7 @@ numbers of the standard are not repeated here because they differ between editio
     c'        = c'_th C_M C_R C_B cos(beta)           (Ft KA / b >= 100 N/mm)
     c'        = c'_th C_M C_R C_B cos(beta) (Ft KA / b) / 100   (below)
     c_gamma_a = c' (0.75 eps_alpha + 0.25)
+    c_gamma_b = 0.85 c_gamma_a                    (for the face load factor K_H_beta)
 
 with C_M = 0.8, the gear blank factor C_R = 1 + ln(b_s / b) / (5 exp(s_R / (5 m_n))) (1 for
 solid discs) and the basic rack factor C_B = [1 + 0.5 (1.2 - h_fP / m_n)]
@@ -68,12 +69,19 @@ class IsoStiffness:
     mesh_N_per_mm_um: float            # c_gamma_alpha
     load_per_width_N_per_mm: float     # Ft KA / b
 
+    @property
+    def mesh_beta_N_per_mm_um(self) -> float:
+        """c_gamma_beta = 0.85 c_gamma_alpha, the mesh stiffness ISO 6336-1 uses across the
+        face width (face load factor); helical and spur alike."""
+        return 0.85 * self.mesh_N_per_mm_um
+
     def summary(self) -> dict:
         """The values by their ISO 6336 symbols, for printing."""
         return {"q'": self.q_prime_mm_um_per_N, "c'_th": self.c_th_N_per_mm_um,
                 'C_M': C_M, 'C_R': self.c_R, 'C_B': self.c_B,
                 'low-load factor': self.low_load_factor, "c'": self.single_N_per_mm_um,
                 'c_gamma_alpha': self.mesh_N_per_mm_um,
+                'c_gamma_beta': self.mesh_beta_N_per_mm_um,
                 'Ft KA / b [N/mm]': self.load_per_width_N_per_mm}
 
 

@@ -500,7 +500,7 @@ def _read_coupling_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
     """A mesh given by its coupling vector ``coupling: {dof: g_i}`` (delta = sum g_i q_i, g_i
     in m/rad for a rotation, 1 for a spring on the coordinate itself) and ``teeth`` (Omega per
     unit speed of the measured shaft, default 1)."""
-    for key in ('wheel', 'pinion', 'gear_data'):
+    for key in ('wheel', 'pinion'):
         if mm.has(key):
             _fail(mm.loc(key), 'give either coupling or wheel/pinion, not both')
     cm = mm.sub('coupling')
@@ -514,13 +514,29 @@ def _read_coupling_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
         if g == 0 or abs(g) > 1e3:
             _fail(cm.loc(name), f'= {g!r}: must be non-zero, |g| at most 1000')
         coupling.append((names.index(name), g))
-    fw_m = _read_face_width_m(mm, None)
-    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, None)
+    gd = mm.sub('gear_data', default=None)
+    gear = None if gd is None else _read_gear_data(gd)
+    if gear is not None:
+        _check_coupling_radii(mm, gear, [g for _, g in coupling])
+    fw_m = _read_face_width_m(mm, gear)
+    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, gear)
     mesh = Mesh(mm.string('name', default=f'mesh {i + 1}'), None, None, stiff,
                 mm.number('phase_rad', default=0.0), report, fw_m, coupling=tuple(coupling),
                 teeth=mm.integer('teeth', default=1, minimum=1, maximum=MAX_TEETH))
     mm.done()
     return mesh
+
+
+def _check_coupling_radii(mm: _Map, gear, coeffs: list):
+    """A coupling mesh with gear data: the pinion's and the wheel's base radii must be
+    coefficients of its coupling vector (delta = r_b1 theta_1 + r_b2 theta_2 + ...)."""
+    mags = np.abs(np.asarray(coeffs, dtype=float))
+    for role, rb_mm in zip(('pinion', 'wheel'), gear.geometry.base_radius_mm):
+        rb = float(rb_mm) * 1e-3
+        if not np.any(np.abs(mags - rb) <= 1e-3 * rb):
+            _fail(mm.loc('gear_data'), f'the {role} base radius {rb:.6f} m (gear data) is '
+                                       'not a coefficient of the coupling: '
+                                       + ', '.join(f'{g:.6f}' for g in coeffs))
 
 
 def _read_face_width_m(mm: _Map, gear) -> float | None:

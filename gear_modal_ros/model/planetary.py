@@ -25,7 +25,7 @@ Planets translate with the carrier: their mass adds N m_p r_c^2 to the carrier's
 ``planet.mass_kg`` and ``carrier.radius_m`` are given (else ``carrier.inertia_kg_m2`` must
 include it). Left out: the translations of the central members and of the planets on their
 bearings (the translational modes of the planar model), and, for helical gears, the axial
-forces and tilting moments (see :mod:`..gears.helical` when it is added).
+forces and tilting moments (see :mod:`..gears.helical`).
 """
 from __future__ import annotations
 
@@ -174,12 +174,17 @@ def _carrier_inertia(carrier: FieldMap, planet: FieldMap, planets: int) -> float
 
 
 def _stage_meshes(pm: FieldMap, name: str, couplings: list, gammas, ring_teeth: int) -> list:
-    """Mesh mappings: sun-planet n and ring-planet n, their stiffness from the section."""
+    """Mesh mappings: sun-planet n and ring-planet n, their stiffness from the section (the
+    sun-planet pair may give ``gear_data``: the sun and a planet as an external pair)."""
     given = {}
     for k in ('sun_planet', 'ring_planet'):
         km = pm.sub(k)
-        given[k] = {key: copy.deepcopy(km.raw(key)) for key in ('stiffness', 'face_width_mm')
-                    if km.has(key)}
+        if k == 'ring_planet' and km.has('gear_data'):
+            fail(km.loc('gear_data'), 'the ring is an internal gear and gear data cover '
+                                      'external pairs only: give ring_planet.stiffness as '
+                                      'rectangular, table or fourier')
+        given[k] = {key: copy.deepcopy(km.raw(key))
+                    for key in ('stiffness', 'face_width_mm', 'gear_data') if km.has(key)}
         km.raw('stiffness')                 # required
         km.done()
     n_pl = len(couplings) // 2

@@ -370,6 +370,8 @@ class MonitorSession:
         self._count_t: dict[str, float] = {}   # when each count last grew [s]
         # problems the adapter sees on the inputs (a publisher of another type): topic -> text
         self.external_problems: dict[str, str] = {}
+        # input topics with several publishers: sequence gaps cannot be told apart there
+        self.loss_unobservable: list[str] = []
 
     # ---- properties
     @property
@@ -571,6 +573,8 @@ class MonitorSession:
         values.update({f'rejected_{k.replace(" ", "_")}': v for k, v in pred.rejections.items()})
         values['reanchors_after_gap'] = self.pipe.reanchors
         values['model_rebuilding'] = self.building
+        if self.loss_unobservable:
+            values['losses_not_observable_on'] = ', '.join(self.loss_unobservable)
         values['model_builds'] = self.builds_done
         if self.last_build_error:
             values['model_rebuild_error'] = self.last_build_error
@@ -601,8 +605,8 @@ class MonitorSession:
         lost_t = self._count_t.get('lost_in_transport')
         if lost_t is not None and now_s - lost_t < 10.0:
             texts.append(f'{self.counts["lost_in_transport"]} input messages lost in transport '
-                         '(counted by the middleware; best-effort losses before the reader, '
-                         'e.g. in socket buffers, are not observable)')
+                         '(gaps in the publisher\'s sequence numbers and the middleware\'s '
+                         'count; not observable on a topic with several publishers)')
         if texts and level == 0:
             return Level.WARN, '; '.join(texts)
         return level, msg

@@ -116,3 +116,34 @@ def nf_array(basis) -> Float64MultiArray:
 
 def mesh_frequency(omega_rad_s: float) -> Float64:
     return Float64(data=float(omega_rad_s))
+
+
+class SequenceGaps:
+    """Input messages that never reached a callback, from gaps in the writer's sequence numbers.
+
+    A best-effort reader with KEEP_LAST history replaces its oldest unread samples when a burst
+    outruns it, and the middleware's message-lost event does not count those. The writer's
+    ``publication_sequence_number`` (rmw message info) shows them as gaps. rclpy's message
+    info carries no publisher id, so gaps are judged only while the topic has one publisher
+    (``single``, set from the graph); with several, losses before the reader are not observable.
+    """
+
+    def __init__(self):
+        self.single = False
+        self._last: int | None = None
+
+    def set_single(self, single: bool) -> None:
+        if single != self.single:
+            self._last = None                   # the last number may be another writer's
+        self.single = single
+
+    def gap(self, info) -> int:
+        """Messages missing before this one (0 when unknown). ``info``: rclpy's message-info
+        dict."""
+        seq = info.get('publication_sequence_number') if info else None
+        if seq is None or seq <= 0 or seq >= 2 ** 63:      # unsupported by the rmw
+            return 0
+        last, self._last = self._last, seq
+        if last is None or not self.single or seq <= last:   # a restarted writer starts anew
+            return 0
+        return seq - last - 1

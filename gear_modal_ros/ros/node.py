@@ -115,6 +115,7 @@ class GearModalMonitor(LifecycleNode):
         self.configure_error = ''
         self.unfinished: list[str] = []         # what close() could not finish
         self.subs, self.timer, self.worker = [], None, None
+        self._gaps: dict[str, rm.SequenceGaps] = {}     # per input topic, made at activate
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._last_sample_ns: int | None = None
@@ -259,43 +260,62 @@ class GearModalMonitor(LifecycleNode):
 
     def _create_subscriptions(self):
         self.subs = []
+        self._gaps = {t: rm.SequenceGaps() for t in self._input_topics()}
         inputs = self.settings.inputs
         if inputs.torque_topic:
             tcls = rm.message_class(inputs.torque_type)
             self.subs.append(self.create_subscription(
-                tcls, inputs.torque_topic, lambda data, c=tcls: self._on_torque(c, data),
-                INPUT_QOS, raw=True, event_callbacks=self._input_events()))
+                tcls, inputs.torque_topic,
+                lambda data, info, c=tcls: self._on_torque(c, data, info),
+                INPUT_QOS, raw=True, event_callbacks=self._input_events(inputs.torque_topic)))
         for i, src in enumerate(self.session.sources):
             cls = rm.message_class(src.msg_type)
             self.subs.append(self.create_subscription(
-                cls, src.topic, lambda data, i=i, cls=cls: self._on_speed(i, cls, data),
-                INPUT_QOS, raw=True, event_callbacks=self._input_events()))
+                cls, src.topic,
+                lambda data, info, i=i, cls=cls: self._on_speed(i, cls, data, info),
+                INPUT_QOS, raw=True, event_callbacks=self._input_events(src.topic)))
         self._ticks = 0
 
-    def _input_events(self) -> SubscriptionEventCallbacks:
-        # the middleware counts best-effort samples that never reached this reader
+    def _input_topics(self) -> dict[str, str]:
+        """{topic: expected message type} of every input."""
+        inputs = self.settings.inputs
+        expected = {s.topic: s.msg_type for s in self.session.sources}
+        if inputs.torque_topic:
+            expected[inputs.torque_topic] = inputs.torque_type
+        return expected
+
+    def _count_gaps(self, topic: str, info, t_ns: int):
+        lost = self._gaps[topic].gap(info)
+        if lost:
+            self.session.count('lost_in_transport', lost, t_ns * 1e-9)
+
+    def _input_events(self, topic: str) -> SubscriptionEventCallbacks:
+        # the middleware counts best-effort samples that never reached this reader; with one
+        # publisher the sequence gaps count them already (and the overwritten ones too)
         def lost(info):
-            self.session.count('lost_in_transport', int(info.total_count_change),
-                               self._now_ns() * 1e-9)
+            if not self._gaps[topic].single:
+                self.session.count('lost_in_transport', int(info.total_count_change),
+                                   self._now_ns() * 1e-9)
         # only this one: the type check is _check_publishers', and a best-effort reader
         # is compatible with every publisher's QoS (no incompatible-QoS handler needed)
         return SubscriptionEventCallbacks(message_lost=lost, use_default_callbacks=False)
 
     def _check_publishers(self):
         """Publishers of another type on an input topic never reach the node: say so."""
-        inputs = self.settings.inputs
-        expected = {s.topic: s.msg_type for s in self.session.sources}
-        if inputs.torque_topic:
-            expected[inputs.torque_topic] = inputs.torque_type
-        for topic, want in expected.items():
+        several = []
+        for topic, want in self._input_topics().items():
+            infos = self.get_publishers_info_by_topic(topic)
+            self._gaps[topic].set_single(len(infos) == 1)
+            if len(infos) > 1:
+                several.append(topic)
             foreign = [f'{i.node_namespace.rstrip("/")}/{i.node_name} publishes {i.topic_type}'
-                       for i in self.get_publishers_info_by_topic(topic)
-                       if i.topic_type != want]
+                       for i in infos if i.topic_type != want]
             if foreign:
                 self.session.external_problems[topic] = (
                     f'{topic}: ' + ', '.join(foreign) + f' (expected {want}; not received)')
             else:
                 self.session.external_problems.pop(topic, None)
+        self.session.loss_unobservable = several
 
     def _stop_input(self):
         for sub in self.subs:
@@ -326,10 +346,11 @@ class GearModalMonitor(LifecycleNode):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _on_speed(self, i: int, cls, data: bytes):
+    def _on_speed(self, i: int, cls, data: bytes, info=None):
         t_ns = self._now_ns()
         src = self.session.sources[i]
         self.out.log_input(src.topic, src.msg_type, data, t_ns)
+        self._count_gaps(src.topic, info, t_ns)
         try:
             value = rm.extract_speed(src, deserialize_message(data, cls))
         except Exception:  # noqa: BLE001 - a malformed message is counted, never fatal
@@ -345,10 +366,11 @@ class GearModalMonitor(LifecycleNode):
             return
         self._queue.put(('sample', t_ns, (i, value)))
 
-    def _on_torque(self, cls, data: bytes):
+    def _on_torque(self, cls, data: bytes, info=None):
         t_ns = self._now_ns()
         inputs = self.settings.inputs
         self.out.log_input(inputs.torque_topic, inputs.torque_type, data, t_ns)
+        self._count_gaps(inputs.torque_topic, info, t_ns)
         try:
             value = float(deserialize_message(data, cls).data)
         except Exception:  # noqa: BLE001 - a malformed message is counted, never fatal

@@ -64,6 +64,9 @@ def test_mean_against_iso_6336_for_the_paper_pair_made_helical(beta):
     spur = iso_stiffness(paper_pair(0.0).geometry(), TORQUE_N_M)
     assert iso.mesh_N_per_mm_um < spur.mesh_N_per_mm_um      # cos(beta), smaller eps_alpha
     assert curve.contact_ratio < paper_pair(0.0).geometry().contact_ratio
+    # c_gamma_beta (across the face width) is 0.85 c_gamma_alpha, printed beside it
+    assert iso.mesh_beta_N_per_mm_um == pytest.approx(0.85 * iso.mesh_N_per_mm_um, rel=1e-15)
+    assert iso.summary()['c_gamma_beta'] == iso.mesh_beta_N_per_mm_um
 
 
 def test_bad_helix_angles_are_refused():

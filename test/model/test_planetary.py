@@ -122,3 +122,41 @@ def test_grc_750_kw_stage_files():
         c = m.meshes[0].stiffness.fourier(1)
         assert m.mesh_teeth == teeth and abs(c[2]) / c[1].real < 0.02
         assert m.meshes[0].gear_report.geometry.pair.helix_angle_deg == 0.0   # transverse
+
+
+SUN_PLANET_GEARS = {'module_mm': 10.0, 'pressure_angle_deg': 20.0, 'pinion_torque_N_m': 2000.0,
+                    'pinion': {'teeth': 21, 'face_width_mm': 100.0, 'bore_radius_mm': 40.0},
+                    'wheel': {'teeth': 39, 'face_width_mm': 100.0, 'bore_radius_mm': 50.0}}
+
+
+def test_sun_planet_stiffness_from_gear_data():
+    """The sun-planet meshes may come from gear data (an external pair): each planet's mesh
+    has the stand-alone pair's stiffness, its base radii are the coupling's; the ring, an
+    internal gear, is refused."""
+    m = stage(sun_planet={'gear_data': copy.deepcopy(SUN_PLANET_GEARS),
+                          'stiffness': {'kind': 'gear_data', 'scale_to': 'iso'}})
+    pair_model = model_from_dict({
+        'name': 'pair', 'dofs': [{'name': 's', 'inertia_kg_m2': 0.5},
+                                 {'name': 'p', 'inertia_kg_m2': 1.5}],
+        'meshes': [{'name': 'sp', 'wheel': {'dof': 'p'}, 'pinion': {'dof': 's'},
+                    'gear_data': copy.deepcopy(SUN_PLANET_GEARS),
+                    'stiffness': {'kind': 'gear_data', 'scale_to': 'iso'}}],
+        'load_N_m': {}}, source='pair.yaml')
+    ref = pair_model.meshes[0].stiffness
+    sun = [x for x in m.meshes if '.sun-' in x.name]
+    assert len(sun) == 3 and all(x.gear_report is not None for x in sun)
+    for x in sun:
+        for k in range(4):
+            assert x.stiffness.fourier(k)[0] == pytest.approx(ref.fourier(k)[0], rel=1e-12)
+    assert 0.5e9 < ref.fourier(0)[0].real < 5e9          # ~ ISO c_gamma_alpha x 100 mm
+    # a sun base radius that is not the gear data's: refused with both values
+    with pytest.raises(ModelError, match=r'pinion base radius 0\.098668 m .* 0\.099000'):
+        stage(sun={'teeth': 21, 'base_radius_m': 0.0990, 'inertia_kg_m2': 0.5},
+              planet={'teeth': 39, 'base_radius_m': 0.0990 * 39 / 21, 'inertia_kg_m2': 1.5,
+                      'mass_kg': 60.0},
+              ring={'teeth': 99, 'base_radius_m': 0.0990 * 99 / 21, 'fixed': True},
+              sun_planet={'gear_data': copy.deepcopy(SUN_PLANET_GEARS),
+                          'stiffness': {'kind': 'gear_data'}})
+    with pytest.raises(ModelError, match='ring_planet.gear_data: the ring is an internal gear'):
+        stage(ring_planet={'gear_data': copy.deepcopy(SUN_PLANET_GEARS),
+                           'stiffness': {'kind': 'gear_data'}})

@@ -95,6 +95,14 @@ def test_foreign_publishers_and_losses_are_reported(tmp_path):
         assert seen is not None, live.status('speed input')[0]
         assert level_of(seen[0]) == 1
         stranger.wait(timeout=30)
+        # sequence gaps are judged once the node sees one publisher again (graph check: 2 s)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 10.0:
+            live.send([600.0] * 5)
+            s, kv = live.status('speed input')
+            if 'stranger' not in s.message and 'losses_not_observable_on' not in kv:
+                break
+        assert 'stranger' not in s.message, s.message
         # a burst faster than the node reads: what never arrived is counted, not hidden
         sent = 30000
         for i in range(sent):
@@ -112,10 +120,11 @@ def test_foreign_publishers_and_losses_are_reported(tmp_path):
     lost = int(kv.get('lost_in_transport', 0))
     print(f'burst of {sent}: {burst_logged} in the bag, {lost} reported lost in transport; '
           f'foreign publisher named after {seen[1]:.1f} s')
-    # every burst message is in the bag, or the middleware told the node it was lost
-    assert burst_logged == sent or lost > 0, (burst_logged, lost, kv)
+    # every burst message is in the bag or counted lost (the paced messages around the burst
+    # may add a few gaps of their own)
+    assert sent <= burst_logged + lost <= sent + 25, (burst_logged, lost, kv)
     if burst_logged < sent:
-        assert 'lost in transport' in s.message or lost > 0
+        assert 'lost in transport' in s.message, s.message
 
 
 def test_run_time_model_files_are_confined_to_model_dirs(tmp_path):
