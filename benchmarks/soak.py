@@ -38,6 +38,8 @@ def main():
     ap.add_argument('--minutes', type=float, default=10.0)
     ap.add_argument('--rate', type=float, default=1000.0)
     ap.add_argument('--no-rerun', action='store_true', help='node without the Rerun log')
+    ap.add_argument('--rerun-rotate-s', type=float, default=3600.0,
+                    help='the node\'s rerun_rotate_s (a new .rrd part every so many seconds)')
     args = ap.parse_args()
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -49,7 +51,8 @@ def main():
         'speed_units': ['rad/s'], 'speed_ratios': [1.0 / 95.0], 'speed_joint_names': [''],
         'zone_min_rad_s': 500.0, 'zone_max_rad_s': 1500.0, 'output_dir': str(tmp / 'out'),
         'zone_cache_dir': str(tmp / 'cache'), 'mcap_max_bytes': 8 * 1024 * 1024,
-        'diagnostics_period_s': 0.1, 'rerun_enabled': not args.no_rerun}}}
+        'diagnostics_period_s': 0.1, 'rerun_enabled': not args.no_rerun,
+        'rerun_rotate_s': args.rerun_rotate_s}}}
     (tmp / 'p.yaml').write_text(yaml.safe_dump(p))
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
