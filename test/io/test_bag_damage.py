@@ -121,7 +121,11 @@ def test_node_killed_hard_leaves_recoverable_bag(tmp_path):
     speed = [m for m in c.messages if m.topic == '/test/speed']
     assert len(speed) > 100                                     # all but the last chunk
     vals = [float(np.frombuffer(m.data[4:12], '<f8')[0]) for m in speed]
-    np.testing.assert_allclose(vals, 600.0 + 0.1 * np.arange(len(vals)), atol=1e-9)
+    # best effort: the first samples may go out before the node's reader has matched the
+    # publisher (seen once in CI: 600.0 missing); from the first one in the bag, no gap
+    first = int(round((vals[0] - 600.0) / 0.1))
+    assert 0 <= first < 10, vals[0]
+    np.testing.assert_allclose(vals, 600.0 + 0.1 * (first + np.arange(len(vals))), atol=1e-9)
     assert any(m.topic == '/diagnostics' for m in c.messages)
     r = run_cli('recover', str(run_dir / 'bag'), '--out', str(tmp_path / 'rec'))
     assert r.returncode == 0, r.stderr
