@@ -440,16 +440,22 @@ class ContinuationTracker:
         None to go dense."""
         parts = [(lam, x, xl)] + partners
         if contested:
-            f_idx = np.array([f for f, _ in contested])
-            shifts = np.array([m - self.n for _, m in contested])
-            x0 = np.stack([_shift(x[f], m) for f, m in zip(f_idx, shifts)])
-            lam_c, x_c, xl_c, ok_c, _ = self.structured.correct(
-                om, lam[f_idx] + 1j * shifts * om, x0)
-            if not ok_c.all():
+            members = self._correct_members(om, lam, x, contested)
+            if members is None:
                 self.stats['dense: contested member did not converge'] += 1
                 return None
-            parts.append((lam_c, x_c, xl_c))
+            parts.append(members)
         return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+
+    def _correct_members(self, om: float, lam, x, members):
+        """The family members (f, m), each corrected from the shifted copy of track f:
+        (lam, x, xl) of them, or None if one does not converge."""
+        f_idx = np.array([f for f, _ in members])
+        shifts = np.array([m - self.n for _, m in members])
+        x0 = np.stack([_shift(x[f], m) for f, m in zip(f_idx, shifts)])
+        lam_c, x_c, xl_c, ok_c, _ = self.structured.correct(om, lam[f_idx] + 1j * shifts * om,
+                                                            x0)
+        return (lam_c, x_c, xl_c) if ok_c.all() else None
 
     def _select_contested(self, om: float, pred, lam, x, contested, partners: bool,
                           candidates):
@@ -465,7 +471,9 @@ class ContinuationTracker:
             if widened is None:
                 self.stats['dense: family clash among the candidates'] += 1
                 return None
-            contested, (lam_u, x_u, xl_u), spec = widened
+            if widened[1] is not candidates:
+                contested, (lam_u, x_u, xl_u) = widened
+                spec = self.structured.spectrum(om, lam_u, x_u, xl_u)
             sel = select_basis(spec, self.refs, pred, resolve_clash=True)
             self.stats['family clash resolved among widened candidates'] += 1
         if self._selection_shares_family(om, lam_u[sel], x_u[sel], partners):
@@ -486,8 +494,8 @@ class ContinuationTracker:
         of its label's own cost as well, so the family-distinct optimum (a label giving way
         to a dearer member of another family) is among them (inside a principal region it
         usually is already: the lock-in partners' families). The caller's rival check still
-        applies. Returns (contested, candidates, spectrum), or None when too much is in reach
-        or a member does not converge."""
+        applies. Returns (contested, candidates) - the given ones when nothing new is in reach -
+        or None when too much is in reach or a member does not converge."""
         cost = SELECTION_COST
         wide, _ = contested_members(lam, x, self.structured.psi, self.refs.eigenvalues, pred,
                                     om, cost.anchor_weight, cost.prediction_weight,
@@ -497,17 +505,12 @@ class ContinuationTracker:
         if len(have) + len(extra) > 2 * self.MAX_CONTESTED:
             return None
         if not extra:                       # the optimum is among the candidates already
-            return contested, candidates, self.structured.spectrum(om, *candidates)
-        f_idx = np.array([f for f, _ in extra])
-        shifts = np.array([m - self.n for _, m in extra])
-        x0 = np.stack([_shift(x[f], m) for f, m in zip(f_idx, shifts)])
-        lam_c, x_c, xl_c, ok_c, _ = self.structured.correct(om, lam[f_idx] + 1j * shifts * om,
-                                                            x0)
-        if not ok_c.all():
+            return contested, candidates
+        members = self._correct_members(om, lam, x, extra)
+        if members is None:
             return None
-        cand = tuple(np.concatenate([c, e]) for c, e in zip(candidates, (lam_c, x_c, xl_c)))
-        return (sorted(have | set(extra)), cand,
-                self.structured.spectrum(om, cand[0], cand[1], cand[2]))
+        return (sorted(have | set(extra)),
+                tuple(np.concatenate([c, e]) for c, e in zip(candidates, members)))
 
     def _selection_shares_family(self, om: float, lam, x, partners: bool) -> bool:
         """Do two of the selected eigenpairs (lam, x) share a family? With lock-in partners

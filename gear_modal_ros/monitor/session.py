@@ -34,7 +34,8 @@ from .settings import BY_NAME, MonitorSettings
 from .sources import SpeedSource
 
 __all__ = ['TICK_S', 'BACKLOG_EVALUATE_S', 'StateChange', 'ZoneEvent', 'PipelineStep',
-           'MonitorPipeline', 'MonitorBuild', 'SessionSink', 'InlineBuilds', 'BackgroundBuilds', 'MonitorSession']
+           'MonitorPipeline', 'MonitorBuild', 'SessionSink', 'InlineBuilds', 'BackgroundBuilds',
+           'MonitorSession']
 
 #: the live node's timer period: a STALE check while no sample arrives [s]
 TICK_S = 0.25

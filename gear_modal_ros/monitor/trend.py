@@ -4,8 +4,8 @@ A Theil-Sen fit (median of pairwise slopes; :func:`theil_sen`, the estimate and 
 interval of ``scipy.stats.theilslopes``, 0.6 ms instead of 1.4-2 ms for 200 points here) gives
 d(Omega)/dt and the smoothed Omega at the newest time. It tolerates irregular sample times and
 up to ~29 % outliers (so one glitch in a window changes nothing), and its slope confidence
-interval gives the uncertainty. Duplicate timestamps keep the newest value; samples older than the window or older
-than the newest sample by more than the window are dropped.
+interval gives the uncertainty. Duplicate timestamps keep the newest value; samples older than
+the window or older than the newest sample by more than the window are dropped.
 """
 from __future__ import annotations
 
