@@ -246,9 +246,9 @@ def _add_stiffness(sub):
                         description='Per mesh: the stiffness over one mesh period and its '
                                     'Fourier components. For meshes given by gear data also '
                                     'the geometry (radii, working pressure angle, path of '
-                                    'contact, contact ratio), ISO 6336-1 method B c\' and '
-                                    'c_gamma_alpha, the potential-energy terms and the load '
-                                    'tables.')
+                                    'contact, contact ratio), ISO 6336-1 method B c\', '
+                                    'c_gamma_alpha and c_gamma_beta, the potential-energy '
+                                    'terms and the load tables.')
     _model_arg(p)
     p.add_argument('--torque', type=float, default=None, metavar='N_M',
                     help='evaluate load-dependent stiffness at this pinion torque [the '
