@@ -22,15 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.rerun_log import rerun_cli as _rerun
+
 __all__ = ['first_time_ns', 'cut_at', 'compact', 'screenshot', 'main']
 
 WINDOW = '1600x1000'
 SCREEN = '3600x2400x24'          # larger than the window: the pointer is outside it
-
-
-def _rerun() -> str:
-    exe = Path(sys.executable).parent / 'rerun'
-    return str(exe) if exe.exists() else 'rerun'
 
 
 def first_time_ns(rrd) -> int:

@@ -35,6 +35,12 @@ With ``connect_url`` the stream goes to the file and the viewer (both sinks).
 """
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
 import uuid
 import zlib
 from pathlib import Path
@@ -229,8 +235,18 @@ class RerunLogger:
         > 0 (replay): wait that long for the sink at each flush tick; 0 (live): never wait.
     nf_error : float
         The ERROR threshold of NF (drawn with nf_warn of the zone map in the NF views).
+    write_footer : bool or None
+        Write the RRD footer (a manifest of every chunk, for random access) when a part is
+        closed. The SDK keeps that manifest in memory while the part is open, ~0.4-2 KiB per
+        chunk, i.e. ~0.4 MiB/min for the live node's ~10 entities flushed every 2 s; so the
+        live node (``flush_timeout_s`` = 0, the default None) writes none and its memory stays
+        flat however long it runs. Each of its parts gets the footer when it is closed
+        (:func:`finish_part`: ``rerun rrd optimize``, which also compacts the chunks, ~3x
+        smaller); a part the process could not finish (killed) loads all the same, without
+        random access. A replay (a bounded run) writes the footer itself.
     """
 
+    FINISH_TIMEOUT_S = 3.0      # compacting a closed live part (inside the node's 5 s close)
     FLUSH_TICK_S = 2.0          # batching tick, wall clock and log time
     OMEGA_PERIOD_S = 0.1        # speed at 10 Hz of log time (the bag has every sample)
     NOW_PERIOD_S = 1.0          # operating point on the Campbell diagram at 1 Hz
@@ -238,7 +254,9 @@ class RerunLogger:
 
     def __init__(self, path, modes, k_max: int = 3, connect_url: str | None = None,
                  application_id: str = 'gear_modal_ros', rotate_s: float = 3600.0,
-                 flush_timeout_s: float = 0.0, nf_error: float = 0.3):
+                 flush_timeout_s: float = 0.0, nf_error: float = 0.3,
+                 write_footer: bool | None = None):
+        _quiet_footer_warning()
         import rerun as rr
         self.rr = rr
         self.path = Path(path)
@@ -254,8 +272,12 @@ class RerunLogger:
         # > 0 (replay): wait for the sink, so a fast producer cannot queue data without bound;
         # 0 (live node): never block the monitoring thread on the viewer log
         self.flush_timeout_s = float(flush_timeout_s)
+        self.write_footer = (self.flush_timeout_s > 0 if write_footer is None
+                             else bool(write_footer))
         self.paths: list[Path] = []
         self.closed = False
+        self.finish_error = ''                  # why the last part has no footer ('' if it has)
+        self._finishing: list[threading.Thread] = []     # earlier parts being finished
         self.axes: CampbellAxes | None = None
         self.rpm_per_rad_s = float('nan')
         self._static: dict[str, list] = {}      # entity -> archetypes, re-logged in each part
@@ -276,7 +298,7 @@ class RerunLogger:
                                     flush_num_rows=1 << 20)
         self.rec = rr.RecordingStream(self.application_id, recording_id=self.recording_id,
                                       batcher_config=cfg)
-        sinks = [rr.FileSink(str(path))]
+        sinks = [rr.FileSink(str(path), write_footer=self.write_footer)]
         if self.connect_url:                 # tee: the file keeps everything the viewer sees
             sinks.append(rr.GrpcSink(self.connect_url))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint(self.modes, self.k_max))
@@ -305,6 +327,11 @@ class RerunLogger:
         elif self.rotate_s > 0 and (t_ns - self._part_start_ns) * 1e-9 >= self.rotate_s:
             self.rec.flush()
             self.rec.disconnect()
+            if not self.write_footer:          # off the monitoring thread: it may take a while
+                th = threading.Thread(target=finish_part, args=(self.paths[-1], 60.0),
+                                      name='gear_modal_rrd_finish', daemon=True)
+                th.start()
+                self._finishing = [t for t in self._finishing if t.is_alive()] + [th]
             self._open_part()
             self._part_start_ns = t_ns
         if self._due('flush', t_ns, self.FLUSH_TICK_S):
@@ -604,11 +631,62 @@ class RerunLogger:
             self.closed = True
             self.rec.flush()
             self.rec.disconnect()
+            if not self.write_footer:
+                deadline = time.monotonic() + self.FINISH_TIMEOUT_S
+                self.finish_error = finish_part(self.paths[-1], self.FINISH_TIMEOUT_S)
+                for th in self._finishing:          # earlier parts: finished meanwhile
+                    th.join(max(deadline - time.monotonic(), 0.0))
 
     def abandon(self):
         """The recording cannot be finished (storage stuck or full): do not let the SDK's
         exit handler wait for it, so the process ends in bounded time."""
         self.rr.unregister_shutdown()
+
+
+def rerun_cli() -> str:
+    """The ``rerun`` executable of this environment (else the one on PATH)."""
+    exe = Path(sys.executable).parent / 'rerun'
+    return str(exe) if exe.exists() else 'rerun'
+
+
+#: free space a part's finishing leaves on its disk beyond the part's size [bytes]
+FINISH_RESERVE_BYTES = 256 << 20
+
+
+def finish_part(path, timeout_s: float) -> str:
+    """Give a closed, footerless part its footer: ``rerun rrd optimize`` (the same data in
+    fewer chunks, with the manifest) to a temporary file that then replaces the part.
+
+    Returns
+    -------
+    str
+        '' on success, else why the part was left as it is (still a valid, loadable RRD).
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + '.finishing')
+    try:
+        free = shutil.disk_usage(path.parent).free
+        if free < path.stat().st_size + FINISH_RESERVE_BYTES:
+            # never the one to fill a disk the bag still writes to
+            return f'{path.name} left without its footer: {free >> 20} MiB free on its disk'
+        r = subprocess.run([rerun_cli(), 'rrd', 'optimize', '-o', str(tmp), str(path)],
+                           capture_output=True, text=True, timeout=timeout_s)
+        if r.returncode != 0 or not tmp.exists():
+            raise OSError(r.stderr.strip().splitlines()[-1] if r.stderr.strip()
+                          else f'exit {r.returncode}')
+        os.replace(tmp, path)
+        return ''
+    except (OSError, subprocess.SubprocessError) as exc:
+        tmp.unlink(missing_ok=True)
+        return f'{path.name} left without its footer: {exc}'
+
+
+def _quiet_footer_warning():
+    """The SDK warns about every part without a footer (a choice made here, see
+    ``write_footer``); keep its other warnings. Only before rerun is imported, and only if
+    the user did not set RUST_LOG."""
+    if 'rerun' not in sys.modules and 'RUST_LOG' not in os.environ:
+        os.environ['RUST_LOG'] = 'warn,re_log_encoding::rrd::file_sink=error'
 
 
 def _level_states(rr):

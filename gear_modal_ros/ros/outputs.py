@@ -239,6 +239,8 @@ class MonitorOutputs:
                 self.unfinished.append(why + hint)
                 if key == 'rerun':
                     owners['rerun'].abandon()
+        if self.rerun is not None and self.rerun.finish_error:
+            self.log_errors.append(self.rerun.finish_error)      # a loadable part all the same
         self.sinks = {k: None for k in self.sinks}
         self.bag = self.rerun = None             # closed: later writes go nowhere
         return not self.unfinished

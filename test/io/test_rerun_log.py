@@ -244,3 +244,31 @@ def test_mesh_frequency_is_rate_limited_in_log_time(tmp_path):
     log.close()
     assert kept == 10                            # 10 Hz of log time
     assert log.paths == [tmp_path / 'r.rrd']
+
+
+def test_live_parts_are_written_without_footer_and_finished_at_close(tmp_path, zone_map,
+                                                                      bases):
+    """The live logger keeps no chunk manifest in memory (no footer while a part is open:
+    the SDK's manifest grows with every chunk); closing a part compacts it and adds the
+    footer; a replay's logger writes the footer itself. A part left footerless still loads."""
+    from gear_modal_ros.io.rerun_log import finish_part
+    log = _record(tmp_path / 'live.rrd', zone_map, bases, seconds=25.0, rotate_s=10.0)
+    assert not log.write_footer and log.finish_error == ''
+    for p in log.paths:                                   # every part finished, none pending
+        r = subprocess.run([str(RERUN), 'rrd', 'verify', str(p)], capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 0, (p, r.stderr)
+    assert not list(tmp_path.glob('*.finishing'))
+    assert RerunLogger(tmp_path / 'replay.rrd', MODES, flush_timeout_s=5.0).write_footer
+    raw = RerunLogger(tmp_path / 'raw.rrd', MODES)
+    raw.log_omega(T0, 900.0)
+    raw.rec.flush()
+    raw.rec.disconnect()                                  # closed without finishing (killed)
+    r = subprocess.run([str(RERUN), 'rrd', 'verify', str(tmp_path / 'raw.rrd')],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and 'footer' in r.stderr.lower()
+    r = subprocess.run([str(RERUN), 'rrd', 'verify', '--check-footers', 'false',
+                        str(tmp_path / 'raw.rrd')], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert finish_part(tmp_path / 'raw.rrd', 60.0) == ''
+    assert finish_part(tmp_path / 'missing.rrd', 60.0).startswith('missing.rrd left without')
