@@ -28,6 +28,7 @@ gear_modal_monitor:
     alarm_deadband_rad_s: 2.0
     alarm_deadband_frac: 0.01
     window_s: 5.0
+    trend_pairs: all                   # Theil-Sen over every pair (disjoint: Theil's pairs)
     evaluate_period_s: 0.01            # evaluate states at most at 100 Hz of sample time
     basis_period_s: 0.1                # recompute the basis at most at 10 Hz
     omega_deadband_rad_s: 2.0

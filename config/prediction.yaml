@@ -18,6 +18,7 @@ prediction:
   nf_hysteresis: 1.25
   margin_warn: 0.5         # WARN inside a principal parametric region with less margin than this
   window_s: 5.0            # speed-trend window
+  trend_pairs: all         # Theil-Sen over every pair (disjoint: Theil's i, i + m/2 pairs)
   # Below ~500 rad/s the 3216 Hz mode is strongly frequency-modulated (NF << 1, n-dependent,
   # paper observations 4-5): monitor the power-producing range only.
   monitored_min_rad_s: 500.0

@@ -42,6 +42,7 @@ import threading
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 
@@ -641,8 +642,39 @@ def _inflate(compression: str, raw: bytes, size: int) -> bytes:
     return data
 
 
+class _Msg(NamedTuple):
+    """A Message record's fields (what the reader keeps of it)."""
+
+    channel_id: int
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+_MSG_HEAD = struct.Struct('<BQHIQQ')       # opcode, length, channel, sequence, log, publish
+
+
 def _chunk_records(data: bytes) -> list:
-    """The Schema, Channel and Message records of decompressed chunk data."""
+    """The Schema, Channel and Message records of decompressed chunk data.
+
+    Message records (nearly all of them) are split here, the rest by the mcap library; any
+    record that does not fit its chunk leaves the whole chunk to the library (which says
+    why it cannot be read)."""
+    out, pos, n, head = [], 0, len(data), _MSG_HEAD.size
+    view = memoryview(data)
+    while pos < n:
+        if data[pos] != _OP_MESSAGE or pos + head > n:
+            return _library_records(data)
+        _, length, cid, _, log, pub = _MSG_HEAD.unpack_from(data, pos)
+        end = pos + 9 + length
+        if length < head - 9 or end > n:
+            return _library_records(data)
+        out.append(_Msg(cid, log, pub, bytes(view[pos + head:end])))
+        pos = end
+    return out
+
+
+def _library_records(data: bytes) -> list:
     from mcap.records import Chunk
     from mcap.stream_reader import breakup_chunk
     return breakup_chunk(Chunk(compression='', data=data, message_end_time=0,
@@ -685,7 +717,7 @@ class _FileReader:
 
     def handle(self, rec):
         from mcap.records import Channel, Message, Schema
-        if isinstance(rec, Message):
+        if isinstance(rec, (_Msg, Message)):
             self.messages.append(rec)
         elif isinstance(rec, Channel):
             self.channels[rec.id] = rec

@@ -535,9 +535,15 @@ class RerunLogger:
             colors=[(120, 180, 255), (255, 210, 90)], widths=1.5))
 
     # ---- temporal content
-    def log_omega(self, t_ns: int, omega: float):
-        """Omega [rad/s] and the wheel shaft [rpm] (rate-limited in log time)."""
-        if not self._due('omega', t_ns, self.OMEGA_PERIOD_S):
+    def omega_due(self, t_ns: int) -> bool:
+        """A speed row at ``t_ns`` would be kept (:meth:`log_omega`'s rate limit; the caller
+        may ask on another thread first: the check is then done once, here)."""
+        return self._due('omega', t_ns, self.OMEGA_PERIOD_S)
+
+    def log_omega(self, t_ns: int, omega: float, due: bool = False):
+        """Omega [rad/s] and the wheel shaft [rpm] (rate-limited in log time; ``due``: the
+        caller already asked :meth:`omega_due`)."""
+        if not (due or self.omega_due(t_ns)):
             return
         self._time(t_ns)
         self.rec.log('speed', self.rr.Scalars([omega, omega * self.rpm_per_rad_s]))

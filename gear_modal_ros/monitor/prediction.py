@@ -30,7 +30,7 @@ from .settings import PredictionSettings
 from .trend import SpeedTrend, Trend
 from .zones import Zone, ZoneMap
 
-__all__ = ['WarningRecord', 'ResonancePredictor', 'margin_and_entry']
+__all__ = ['WarningRecord', 'ModeState', 'ResonancePredictor', 'margin_and_entry']
 
 
 
@@ -140,6 +140,49 @@ def margin_and_entry(zone: Zone, omega: float, rate: float, steady: bool
     return margin, tte, False
 
 
+@dataclass(eq=False)
+class ModeState:
+    """One mode's decision at one evaluation (:meth:`ResonancePredictor.decide`): cheap to
+    make at every sample; its :class:`WarningRecord` is built only when it is needed (a level
+    change, a zone event, a publication).
+
+    Attributes
+    ----------
+    mode : int
+    level, raw : Level
+        The reported level (after the clear_s hold) and the one before the hold.
+    t_s : float
+        Evaluation time [s].
+    trend : Trend or None
+        The speed trend (None: STALE).
+    zone_map : ZoneMap
+        The map decided on.
+    best : tuple or None
+        The deciding zone: (key, zone, margin, time to entry, NF or NaN, level, informational).
+    info : list of str
+    event, event_zone : str
+    zone_events : list of (str, Zone)
+    stale_text : str
+    """
+
+    mode: int
+    level: Level
+    raw: Level
+    t_s: float
+    trend: Trend | None
+    zone_map: ZoneMap
+    best: tuple | None = None
+    info: list = field(default_factory=list)
+    event: str = ''
+    event_zone: str = ''
+    zone_events: list = field(default_factory=list)
+    stale_text: str = ''
+
+    @property
+    def time_to_entry_s(self) -> float:
+        return math.inf if self.best is None else self.best[3]
+
+
 class ResonancePredictor:
     """Turns timestamped mesh-frequency samples into graded per-mode states.
 
@@ -160,7 +203,7 @@ class ResonancePredictor:
         self.settings = settings or PredictionSettings()
         self.zone_map = zone_map
         self.mesh_per_shaft = float(mesh_per_shaft)    # Omega per shaft speed: wheel teeth
-        self.trend = SpeedTrend(self.settings.window_s)
+        self.trend = SpeedTrend(self.settings.window_s, pairs=self.settings.trend_pairs)
         self.last_valid_t: float | None = None
         self.rejected = 0
         self.rejections: dict[str, int] = {}
@@ -174,6 +217,7 @@ class ResonancePredictor:
         self._inside: dict[int, set[int]] = {}   # mode -> zones (by index) Omega is inside
         self._level: dict[int, Level] = {}
         self._lower_since: dict[int, float | None] = {}
+        self._zones_of: dict[int, list] | None = None     # per mode: the zones that can warn
 
     def use(self, zone_map: ZoneMap, settings: PredictionSettings, mesh_per_shaft: float):
         """Continue with a new zone map and settings (a rebuilt model, changed thresholds).
@@ -185,8 +229,10 @@ class ResonancePredictor:
         self.zone_map, self.settings = zone_map, settings
         self.mesh_per_shaft = float(mesh_per_shaft)
         self.trend.window_s = float(settings.window_s)
+        self.trend.pairs = settings.trend_pairs
         self._near.clear()
         self._inside.clear()
+        self._zones_of = None
 
     # --- input
     def check_sample(self, t_s, omega_rad_s) -> str | None:
@@ -266,6 +312,11 @@ class ResonancePredictor:
         """The zone overlaps the monitored range (else it is informational)."""
         return self._monitored(z.omega_lo_rad_s, z.omega_hi_rad_s)
 
+    def label(self, mode: int, zone_map: ZoneMap | None = None) -> str:
+        """``mode 3 (399 Hz)``: the mode and its time-invariant frequency."""
+        zm = zone_map or self.zone_map
+        return f'mode {mode} ({zm.reference_hz[mode - 1]:.0f} Hz)'
+
     def rpm(self, omega_rad_s: float) -> float:
         return omega_rad_s / self.mesh_per_shaft * RPM_PER_RAD_S
 
@@ -285,38 +336,50 @@ class ResonancePredictor:
         return Level.WARN if tte <= s.horizon_s else Level.OK
 
     def evaluate(self, t_now_s: float) -> tuple[list[WarningRecord], WarningRecord]:
+        """Graded states at ``t_now_s``: one record per elastic mode and the overall one."""
+        return self.records(self.decide(t_now_s))
+
+    def decide(self, t_now_s: float) -> list[ModeState]:
+        """The state machine's step at ``t_now_s`` (levels, alarm bands, zones inside): what
+        :meth:`evaluate` does without building the records (:meth:`records` builds them
+        from these states, any time later)."""
         s, zm = self.settings, self.zone_map
-        records = []
         stale = self.last_valid_t is None or t_now_s - self.last_valid_t > s.stale_s
         tr: Trend | None = None if stale else self.trend.estimate()
         self.last_trend = tr
+        if self._zones_of is None:
+            self._zones_of = self._relevant_zones()
+        states = []
         for mode in zm.modes:
-            lam0 = complex(zm.eigenvalues[0, mode - 1])
-            if stale or tr is None:
-                rec = WarningRecord(mode, f'mode {mode} ({zm.reference_hz[mode - 1]:.0f} Hz)',
-                                    int(Level.STALE), Level.STALE.name,
-                                    self._stale_text(t_now_s), zm.reference_hz[mode - 1],
-                                    -lam0.real / abs(lam0), model_hash=zm.model_hash)
+            if tr is None:
                 self._level[mode] = Level.STALE
                 self._lower_since[mode] = None
-                records.append(rec)
-                continue
-            records.append(self._evaluate_mode(mode, tr, t_now_s))
-        overall = self._overall(records)
-        return records, overall
+                states.append(ModeState(mode, Level.STALE, Level.STALE, t_now_s, tr, zm,
+                                        stale_text=self._stale_text(t_now_s)))
+            else:
+                states.append(self._decide_mode(mode, tr, t_now_s))
+        return states
 
-    def _evaluate_mode(self, mode: int, tr: Trend, t_now: float) -> WarningRecord:
+    def _relevant_zones(self) -> dict[int, list]:
+        """Per mode, the zones that can warn: [(index, zone, in the monitored range)] (a
+        principal region with damping to spare never does)."""
+        out: dict[int, list] = {m: [] for m in self.zone_map.modes}
+        for zi, z in enumerate(self.zone_map.zones):
+            if z.mode in out and not (z.kind == 'principal'
+                                      and z.margin >= self.settings.margin_warn):
+                out[z.mode].append((zi, z, self.monitored_zone(z)))
+        return out
+
+    def _decide_mode(self, mode: int, tr: Trend, t_now: float) -> ModeState:
         s, zm = self.settings, self.zone_map
-        om, rate = tr.omega_rad_s, tr.rate_rad_s2
-        lam = zm.eigenvalue_at(mode, om)
+        om, rate, steady = tr.omega_rad_s, tr.rate_rad_s2, tr.steady
         in_range = self._monitored(om, om)
         deadband = max(s.alarm_deadband_rad_s, s.alarm_deadband_frac * om)
+        was_error = self._level.get(mode) == Level.ERROR
         best = None                          # (level, -tte, -margin) ordering
         info, inside_now = [], set()
-        for zi, z in enumerate(zm.zones):
-            if z.mode != mode or z.kind == 'principal' and z.margin >= s.margin_warn:
-                continue             # a region with damping to spare is not a warning
-            margin, tte, inside = margin_and_entry(z, om, rate, tr.steady)
+        for zi, z, monitored in self._zones_of[mode]:
+            margin, tte, inside = margin_and_entry(z, om, rate, steady)
             if inside:
                 inside_now.add(zi)
             # alarm band: set within one deadband of the zone, cleared only two deadbands out
@@ -325,11 +388,11 @@ class ResonancePredictor:
                 self._near.add(zi)
             else:
                 self._near.discard(zi)
-            nf_now = zm.nf_at(mode, z.harmonic, om) if z.kind == 'parametric' else math.nan
-            lev = self._zone_level(z, inside, near, tte, nf_now,
-                                   self._level.get(mode) == Level.ERROR)
-            informational = not (in_range and self._monitored(z.omega_lo_rad_s,
-                                                               z.omega_hi_rad_s))
+            # NF matters to the level only inside a parametric zone (else: at record time)
+            nf_now = (zm.nf_at(mode, z.harmonic, om) if inside and z.kind == 'parametric'
+                      else math.nan)
+            lev = self._zone_level(z, inside, near, tte, nf_now, was_error)
+            informational = not (in_range and monitored)
             if informational and lev > Level.OK:
                 info.append(f'{z.cause}: {lev.name} (outside monitored range)')
                 lev = Level.OK
@@ -337,17 +400,39 @@ class ResonancePredictor:
             if best is None or key > best[0]:
                 best = (key, z, margin, tte, nf_now, lev, informational)
         raw = Level.OK if best is None else best[5]
-        warming = tr.samples < self.trend.min_samples
-        if warming:                          # too few samples to reject a glitch: WARN at most
+        if tr.samples < self.trend.min_samples:   # too few samples to reject a glitch
             raw = min(raw, Level.WARN)
         level = self._filtered(mode, raw, t_now)
-        rec = WarningRecord(mode, f'mode {mode} ({zm.reference_hz[mode - 1]:.0f} Hz)', int(level),
-                            level.name, '', abs(lam.imag) / TWO_PI, -lam.real / abs(lam),
-                            omega_rad_s=om, shaft_rpm=self.rpm(om), rate_rad_s2=rate,
+        st = ModeState(mode, level, raw, t_now, tr, zm, best, info)
+        st.event, st.event_zone, st.zone_events = self._zone_event(mode, inside_now, st)
+        return st
+
+    def records(self, states: list[ModeState]) -> tuple[list[WarningRecord], WarningRecord]:
+        """The records of :meth:`decide`'s states: one per mode and the overall one."""
+        recs = [self.record(st) for st in states]
+        return recs, self._overall(recs, states[0].zone_map if states else self.zone_map)
+
+    def record(self, st: ModeState) -> WarningRecord:
+        """One mode's :class:`WarningRecord` from its state (the map it was decided on)."""
+        zm, mode = st.zone_map, st.mode
+        label = self.label(mode, zm)
+        if st.trend is None:
+            lam0 = complex(zm.eigenvalues[0, mode - 1])
+            return WarningRecord(mode, label, int(Level.STALE), Level.STALE.name, st.stale_text,
+                                 zm.reference_hz[mode - 1], -lam0.real / abs(lam0),
+                                 model_hash=zm.model_hash)
+        tr = st.trend
+        om = tr.omega_rad_s
+        lam = zm.eigenvalue_at(mode, om)
+        rec = WarningRecord(mode, label, int(st.level), st.level.name, '',
+                            abs(lam.imag) / TWO_PI, -lam.real / abs(lam),
+                            omega_rad_s=om, shaft_rpm=self.rpm(om), rate_rad_s2=tr.rate_rad_s2,
                             rate_sigma_rad_s2=tr.rate_sigma_rad_s2, model_hash=zm.model_hash,
-                            info=info, eigenvalue_error_per_s=zm.error_at(mode, om))
-        if best is not None:
-            _, z, margin, tte, nf_now, lev, informational = best
+                            info=list(st.info), eigenvalue_error_per_s=zm.error_at(mode, om))
+        if st.best is not None:
+            _, z, margin, tte, nf_now, lev, informational = st.best
+            if z.kind == 'parametric' and math.isnan(nf_now):
+                nf_now = zm.nf_at(mode, z.harmonic, om)
             rec.zone_kind, rec.harmonic, rec.cause = z.kind, z.harmonic, z.cause
             rec.nf_now, rec.nf_min_in_zone = nf_now, z.nf_min
             rec.zone_lo_rad_s, rec.zone_hi_rad_s = z.omega_lo_rad_s, z.omega_hi_rad_s
@@ -359,15 +444,15 @@ class ResonancePredictor:
             rec.time_to_entry_s, rec.growth_rate_per_s = tte, z.growth_rate_per_s
             rec.stability_margin = z.margin
             rec.informational = informational
-        rec.event, rec.event_zone, rec.zone_events = self._zone_event(mode, inside_now, rec)
-        rec.message = self._message(rec, raw)
-        if warming:
+        rec.event, rec.event_zone, rec.zone_events = st.event, st.event_zone, st.zone_events
+        rec.message = self._message(rec, st.raw)
+        if tr.samples < self.trend.min_samples:
             rec.message += f' (warming up: {tr.samples} samples)'
         return rec
 
-    def _zone_event(self, mode: int, inside_now: set, rec: WarningRecord):
+    def _zone_event(self, mode: int, inside_now: set, st: ModeState):
         """(event, zone cause, [(event, zone)]): the mode's event (entered, inside, left a
-        zone, or approaching the record's) and every zone entered or left."""
+        zone, or approaching the state's zone) and every zone entered or left."""
         was = self._inside.get(mode, set())
         self._inside[mode] = inside_now
         zones = self.zone_map.zones
@@ -379,9 +464,9 @@ class ResonancePredictor:
             return 'inside', zones[min(inside_now)].cause, every
         if left:
             return 'left', zones[left[0]].cause, every
-        if rec.zone_kind and (rec.time_to_entry_s <= self.settings.horizon_s
-                              or rec.level >= Level.WARN and not rec.informational):
-            return 'approaching', rec.cause, every
+        if st.best is not None and (st.best[3] <= self.settings.horizon_s
+                                    or st.level >= Level.WARN and not st.best[6]):
+            return 'approaching', st.best[1].cause, every
         return '', '', every
 
     def _filtered(self, mode: int, raw: Level, t_now: float) -> Level:
@@ -433,10 +518,10 @@ class ResonancePredictor:
         hold = ' (holding until clear)' if raw < rec.level else ''
         return f'{rec.cause}; {where}; {state}{hold}'
 
-    def _overall(self, records: list[WarningRecord]) -> WarningRecord:
+    def _overall(self, records: list[WarningRecord], zone_map: ZoneMap) -> WarningRecord:
         if not records:
             return WarningRecord(0, 'overall', 0, 'OK', 'no elastic modes', math.nan, math.nan,
-                                 model_hash=self.zone_map.model_hash)
+                                 model_hash=zone_map.model_hash)
         worst = max(records, key=lambda r: (r.level, -r.time_to_entry_s))
         n_bad = sum(r.level > 0 for r in records)
         # the worst mode's record as the overall one; the zone events stay with their mode

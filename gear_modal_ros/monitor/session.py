@@ -21,7 +21,7 @@ import math
 import threading
 import time
 from concurrent.futures import Future
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -29,7 +29,7 @@ import numpy as np
 from ..core.continuation import ContinuationTracker
 from ..errors import GearModalError
 from .levels import START, Level
-from .prediction import ResonancePredictor, WarningRecord
+from .prediction import ResonancePredictor
 from .settings import BY_NAME, MonitorSettings
 from .sources import SpeedSource
 
@@ -101,28 +101,54 @@ class ZoneEvent:
     informational: bool = False
 
 
-@dataclass
 class PipelineStep:
-    """One evaluation: a record per elastic mode, the overall one, and the level changes.
+    """One evaluation: the state of every elastic mode, its level changes and zone events;
+    the records (what is published) are built from the states only when asked for.
 
     Parameters
     ----------
     t_s : float
         Sample time [s].
-    records : list of WarningRecord
-        One per elastic mode.
-    overall : WarningRecord
-        The worst of them (mode 0).
+    states : list of ModeState
+        One per elastic mode (:meth:`ResonancePredictor.decide`).
+    predictor : ResonancePredictor
+        Builds the records from the states.
     changes : list of StateChange
     events : list of ZoneEvent
         Zones entered or left at this evaluation.
+
+    Attributes
+    ----------
+    records : list of WarningRecord
+        One per elastic mode (built at the first access).
+    overall : WarningRecord
+        The worst of them (mode 0).
+    level : int
+        The overall level (without building the records).
     """
 
-    t_s: float
-    records: list
-    overall: WarningRecord
-    changes: list = field(default_factory=list)
-    events: list = field(default_factory=list)
+    def __init__(self, t_s: float, states: list, predictor, changes=None, events=None):
+        self.t_s, self.states, self._predictor = t_s, states, predictor
+        self.changes = [] if changes is None else changes
+        self.events = [] if events is None else events
+        self._built = None
+
+    def _records(self):
+        if self._built is None:
+            self._built = self._predictor.records(self.states)
+        return self._built
+
+    @property
+    def records(self) -> list:
+        return self._records()[0]
+
+    @property
+    def overall(self):
+        return self._records()[1]
+
+    @property
+    def level(self) -> int:
+        return int(max((st.level for st in self.states), default=0))
 
 
 class MonitorPipeline:
@@ -182,31 +208,40 @@ class MonitorPipeline:
         return last is None or t_s - last >= period or t_s < last
 
     def evaluate(self, t_s: float) -> PipelineStep:
-        """Graded states at ``t_s`` and the level changes since the last evaluation."""
+        """Graded states at ``t_s`` and the level changes since the last evaluation (records
+        are built only for a change)."""
         self._last_eval_t = t_s
-        recs, overall = self.predictor.evaluate(t_s)
-        changes = []
-        for r in recs + [overall]:
-            old = self._levels.get(r.mode)
-            if old != r.level:
-                changes.append(StateChange(t_s, r.mode, r.label, START if old is None else old,
-                                           r.level, r.message))
-                self._levels[r.mode] = r.level
-        events = [ZoneEvent(t_s, r.mode, r.label, what, z.cause, r.omega_rad_s, r.shaft_rpm,
-                            not self.predictor.monitored_zone(z))
-                  for r in recs for what, z in r.zone_events]
-        return PipelineStep(t_s, recs, overall, changes, events)
+        pred = self.predictor
+        step = PipelineStep(t_s, pred.decide(t_s), pred)
+        levels = [(st.mode, int(st.level)) for st in step.states] + [(0, step.level)]
+        if any(self._levels.get(m) != lv for m, lv in levels):
+            for r in step.records + [step.overall]:
+                old = self._levels.get(r.mode)
+                if old != r.level:
+                    step.changes.append(StateChange(t_s, r.mode, r.label,
+                                                    START if old is None else old, r.level,
+                                                    r.message))
+                    self._levels[r.mode] = r.level
+        for st in step.states:
+            for what, z in st.zone_events:
+                om = st.trend.omega_rad_s
+                step.events.append(ZoneEvent(t_s, st.mode, pred.label(st.mode), what, z.cause,
+                                             om, pred.rpm(om), not pred.monitored_zone(z)))
+        return step
 
     def basis_due(self, t_s: float | None = None) -> float | None:
         """Omega to recompute the basis at, or None while within ``omega_deadband_rad_s`` (or,
-        given the sample time ``t_s``, sooner than ``basis_period_s`` after the last update)."""
+        given the sample time ``t_s``, sooner than ``basis_period_s`` after the last update),
+        and below the zone map's range: there the harmonics k Omega crowd together, every
+        step is a large relative one (a dense solve: 118 of the 125 of a start-up and
+        shutdown at 100 Hz, a third of its replay time) and no zone is monitored."""
         s = self.settings.session
         if (t_s is not None and self._last_basis_t is not None
                 and 0 <= t_s - self._last_basis_t < s.basis_period_s):
             return None
         est = self.predictor.last_trend           # from the last evaluate()
         om = None if est is None else est.omega_rad_s
-        if om is None or om <= 0:
+        if om is None or om <= 0 or om < self.zone_map.omega_range[0]:
             return None
         last = self.tracker.omega_rad_s
         if last is None or abs(om - last) > s.omega_deadband_rad_s:

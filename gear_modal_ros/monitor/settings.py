@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, fields, replace
 from ..errors import SettingsError
 from ..units import SPEED_UNITS
 from .sources import SPEED_TYPES, TORQUE_TYPES, SpeedSource, topic_name_problem
+from .trend import TREND_PAIRS
 
 __all__ = ['Setting', 'setting', 'ZoneSettings', 'PredictionSettings', 'InputSettings',
            'SessionSettings', 'OutputSettings', 'MonitorSettings', 'PARAMETERS', 'BY_NAME']
@@ -218,6 +219,9 @@ class PredictionSettings(_Group):
     alarm_deadband_frac: float = setting(0.01, 'WARN band around zones as a fraction of Omega',
                                          0.0, 0.5)
     window_s: float = setting(5.0, 'speed-trend window [s]', 0.1, 600.0)
+    trend_pairs: str = setting('all', 'speed-trend estimator: all (Theil-Sen, every pair) or '
+                               'disjoint (Theil\'s abbreviated method: pairs i, i + m/2); '
+                               'both incremental', choices=TREND_PAIRS)
     monitored_min_rad_s: float = setting(0.0, 'monitored range of Omega, min [rad/s]; warnings '
                                          'outside are informational; 0: the zone-map range',
                                          0.0, 1e6)

@@ -1,23 +1,42 @@
 """Speed trend over a sliding window of timestamped mesh-frequency samples.
 
-A Theil-Sen fit (median of pairwise slopes; :func:`theil_sen`, the estimate and the Sen (1968)
-interval of ``scipy.stats.theilslopes``, 0.6 ms instead of 1.4-2 ms for 200 points here) gives
-d(Omega)/dt and the smoothed Omega at the newest time. It tolerates irregular sample times and
-up to ~29 % outliers (so one glitch in a window changes nothing), and its slope confidence
-interval gives the uncertainty. Duplicate timestamps keep the newest value; samples older than
-the window or older than the newest sample by more than the window are dropped.
+A robust straight-line fit gives d(Omega)/dt, its uncertainty and the smoothed Omega at the
+newest time. Two estimators (``pairs``), both kept up to date sample by sample:
+
+- ``all`` (the default): the Theil-Sen estimate, the median of all m (m - 1) / 2 pairwise
+  slopes, with the Sen (1968) interval: the numbers of ``scipy.stats.theilslopes``
+  (:func:`theil_sen`). The slopes are kept sorted: a new sample merges its m - 1 slopes in and
+  the oldest point's m - 1 out in one compiled pass (:func:`_merge`), so an estimate reads
+  order statistics instead of partially sorting ~20 000 slopes (0.6 ms at m = 200). Tolerates
+  ~29 % outliers.
+- ``disjoint``: Theil's (1950) abbreviated method, the median of the slopes of the pairs
+  (i, i + L), L = m // 2. The pairs share no point (one at most for odd m), so their slopes
+  are independent for independent errors and the sign-test interval of a median is the
+  rate's 95 % interval (:func:`median_interval`); a sample adds one slope and removes one
+  (O(log m)). Each point is in at most two of the ~m/2 slopes: up to ~25 % outliers leave the
+  median among good ones. Its interval is ~1.7x wider than Theil-Sen's on the same data.
+
+Either way the level is the median of the residuals at the newest time, so one glitch in a
+window changes nothing. The estimate tolerates irregular sample times. Duplicate timestamps
+keep the newest value; samples older than the window or older than the newest sample by more
+than the window are dropped.
 """
 from __future__ import annotations
 
-from collections import deque
+import math
+from bisect import bisect_left, insort
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.special import ndtri
 
 from ..errors import SettingsError
 
-__all__ = ['Trend', 'SpeedTrend', 'theil_sen']
+__all__ = ['TREND_PAIRS', 'Trend', 'SpeedTrend', 'theil_sen', 'sen_interval', 'median_interval']
+
+#: the trend estimators (see the module docstring): Theil's disjoint pairs, all pairs
+TREND_PAIRS = ('disjoint', 'all')
 
 _Z95 = float(-ndtri(0.025))                  # two-sided 95 %: 1.95996...
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -57,78 +76,211 @@ class Trend:
 
 
 class SpeedTrend:
-    """Sliding-window robust trend estimator (Theil-Sen).
+    """Sliding-window robust trend estimator (Theil's disjoint pairs, or Theil-Sen).
 
     Parameters
     ----------
     window_s : float
         Time span of the window [s].
     max_samples : int
-        Bound on the points kept (the oldest go first); bounds the O(m^2) Theil-Sen cost.
+        Bound on the points kept (the oldest go first).
     min_samples : int
         Below this many points no rate is given.
+    pairs : {'disjoint', 'all'}
+        The estimator (module docstring).
     """
 
-    def __init__(self, window_s: float = 5.0, max_samples: int = 200, min_samples: int = 5):
+    def __init__(self, window_s: float = 5.0, max_samples: int = 200, min_samples: int = 5,
+                 pairs: str = 'all'):
         if not window_s > 0:
             raise SettingsError(f'window_s = {window_s}: must be positive')
         if max_samples < 3 or min_samples < 3 or min_samples > max_samples:
             raise SettingsError('need 3 <= min_samples <= max_samples')
+        if pairs not in TREND_PAIRS:
+            raise SettingsError(f'trend pairs = {pairs!r}: expected one of '
+                                f'{", ".join(TREND_PAIRS)}')
         self.window_s = float(window_s)
         self.max_samples = int(max_samples)
         self.min_samples = int(min_samples)
-        self._t: deque = deque()
-        self._w: deque = deque()
+        self.pairs = pairs
+        # the window is _tb[_s:_e] (times, increasing) and _wb[_s:_e]: views, no copies
+        cap = 4 * self.max_samples + 8
+        self._tb, self._wb = np.empty(cap), np.empty(cap)
+        self._s = self._e = 0
+        self._lag = 0                 # L of the pairs in _slopes (0: to be rebuilt)
+        self._slopes: list = []       # sorted slopes of the pairs (i, i + L)
+        self._all: np.ndarray | None = None   # sorted slopes of all pairs (None: rebuild)
+        self._all_at = (0, 0)         # the buffer range [s, e) whose pairs _all holds
 
     def __len__(self):
-        return len(self._t)
+        return self._e - self._s
 
     def clear(self):
-        self._t.clear()
-        self._w.clear()
+        self._s = self._e = 0
+        self._lag = 0
+        self._all = None
 
     def add(self, t_s: float, omega_rad_s: float) -> bool:
         """Insert a sample (any time order). Returns False if it was not used."""
         t, w = float(t_s), float(omega_rad_s)
-        if not (np.isfinite(t) and np.isfinite(w)):
+        if not (math.isfinite(t) and math.isfinite(w)):
             return False
-        if self._t and t < self._t[-1] - self.window_s:
+        s, e = self._s, self._e
+        last = self._tb[e - 1] if e > s else -math.inf
+        if t < last - self.window_s:
             return False                                  # too old to matter
-        if self._t and t <= self._t[-1]:
-            ts = list(self._t)
-            i = int(np.searchsorted(ts, t))
-            if i < len(ts) and ts[i] == t:                # duplicate time: newest value wins
-                self._w[i] = w
+        if t <= last:
+            self._lag, self._all = 0, None                # rare: rebuild the pairs
+            i = s + int(np.searchsorted(self._tb[s:e], t))
+            if i < e and self._tb[i] == t:                # duplicate time: newest value wins
+                self._wb[i] = w
                 return True
-            self._t.insert(i, t)
-            self._w.insert(i, w)
+            self._put(np.insert(self._tb[s:e], i - s, t), np.insert(self._wb[s:e], i - s, w))
         else:
-            self._t.append(t)
-            self._w.append(w)
-        newest = self._t[-1]
-        while self._t and (self._t[0] < newest - self.window_s
-                           or len(self._t) > self.max_samples):
-            self._t.popleft()
-            self._w.popleft()
+            if e == len(self._tb):
+                self._sync_all()                          # its range refers to the buffer
+                self._put(self._tb[s:e].copy(), self._wb[s:e].copy())
+                if self._all is not None:
+                    self._all_at = (0, e - s)
+            self._tb[self._e], self._wb[self._e] = t, w
+            self._e += 1
+        self._drop_old()
         return True
+
+    def _put(self, t: np.ndarray, w: np.ndarray):
+        """The window's points, at the front of the buffers."""
+        n = len(t)
+        self._tb[:n], self._wb[:n] = t, w
+        self._s, self._e = 0, n
+
+    def _drop_old(self):
+        """Drop the points out of the window, keeping the disjoint-pair slopes up to date
+        when their lag does not change (else they are rebuilt at the next estimate)."""
+        tb, wb, s = self._tb, self._wb, self._s
+        n = self._e - s
+        newest = tb[self._e - 1]
+        p = 0
+        while p < n and (tb[s + p] < newest - self.window_s or n - p > self.max_samples):
+            p += 1
+        if self.pairs == 'all':                    # merged into the slopes when estimated
+            self._s += p
+            return
+        lag, a = self._lag, n - 1            # a: the newest point, appended after the pairs
+        # the slopes held the pairs (k, k + L) of points 0..a-1: a - L of them
+        if lag and (n - p) // 2 == lag and len(self._slopes) == max(a - lag, 0):
+            if a - lag >= 0:
+                insort(self._slopes, _slope(tb, wb, s + a - lag, s + a))
+            for i in range(p):
+                if i + lag <= a and not _remove(self._slopes,
+                                                _slope(tb, wb, s + i, s + i + lag)):
+                    self._lag = 0
+                    break
+        else:
+            self._lag = 0
+        self._s += p
+
+    def _sync_all(self):
+        """Bring the sorted all-pairs slopes to the window: remove the pairs of the points
+        dropped since, merge in the pairs of the points appended since (one compiled pass).
+        The slopes are recomputed exactly as stored, so removal finds them; anything
+        unexpected leaves them to be rebuilt."""
+        S, (s0, e0), s, e = self._all, self._all_at, self._s, self._e
+        if S is None or (s0, e0) == (s, e):
+            return
+        if s < s0 or e < e0 or s > e0:
+            self._all = None
+            return
+        tb, wb = self._tb, self._wb
+        rem = [(wb[i + 1:e0] - wb[i]) / (tb[i + 1:e0] - tb[i]) for i in range(s0, s)]
+        new = [(wb[j] - wb[s:j]) / (tb[j] - tb[s:j]) for j in range(e0, e)]
+        rem = np.sort(np.concatenate(rem)) if rem else _EMPTY
+        new = np.sort(np.concatenate(new)) if new else _EMPTY
+        out = _merge(S, rem, new)
+        ok = len(out) == len(S) - len(rem) + len(new)
+        self._all, self._all_at = (out, (s, e)) if ok else (None, (0, 0))
+
+    def _all_pairs(self, m: int) -> np.ndarray:
+        """The window's pairwise slopes, sorted (kept up to date, else rebuilt)."""
+        self._sync_all()
+        if self._all is None or len(self._all) != m * (m - 1) // 2:
+            i, j = _pairs(m)
+            t, w = self._tb[self._s:self._e], self._wb[self._s:self._e]
+            self._all = np.sort((w[j] - w[i]) / (t[j] - t[i]))
+            self._all_at = (self._s, self._e)
+        return self._all
+
+    def _rebuild(self, m: int):
+        lag, s = m // 2, self._s
+        t, w = self._tb[s:s + m], self._wb[s:s + m]
+        self._slopes = sorted(((w[lag:] - w[:m - lag]) / (t[lag:] - t[:m - lag])).tolist())
+        self._lag = lag
 
     def estimate(self) -> Trend | None:
         """Robust fit over the window, or None with fewer than ``min_samples`` points."""
-        m = len(self._t)
+        m = len(self)
         if m == 0:
             return None
-        t = np.fromiter(self._t, float, m)
-        w = np.fromiter(self._w, float, m)
-        if m < self.min_samples or t[-1] - t[0] <= 0:
-            return Trend(t[-1], float(np.median(w)), 0.0, float('inf'), m, float(t[-1] - t[0]))
-        t0 = t[-1]
-        x = t - t0
-        slope, lo, hi = theil_sen(x, w)
-        icpt = float(np.median(w - slope * x))      # robust level at the newest time
+        t, w = self._tb[self._s:self._e], self._wb[self._s:self._e]
+        t0, span = float(t[-1]), float(t[-1] - t[0])
+        if m < self.min_samples or span <= 0:
+            return Trend(t0, _median(w), 0.0, math.inf, m, span)
+        x = t - t0                                     # relative: epoch times are ~1e9 s
+        if self.pairs == 'all':
+            slope, lo, hi = sen_interval(self._all_pairs(m), m, _tie_term(w))
+        else:
+            if self._lag != m // 2 or len(self._slopes) != m - m // 2:
+                self._rebuild(m)
+            slope, lo, hi = median_interval(self._slopes)
+        icpt = _median(w - slope * x)                  # robust level at the newest time
         sigma = max((hi - lo) / (2 * 1.96), 0.0)
-        if not np.isfinite(sigma):
-            sigma = float('inf')
-        return Trend(float(t0), float(icpt), float(slope), float(sigma), m, float(t[-1] - t[0]))
+        if not math.isfinite(sigma):
+            sigma = math.inf
+        return Trend(t0, icpt, slope, sigma, m, span)
+
+
+def _slope(tb, wb, i: int, j: int) -> float:
+    return float((wb[j] - wb[i]) / (tb[j] - tb[i]))
+
+
+def _remove(sorted_list: list, value: float) -> bool:
+    """Remove one ``value`` from a sorted list; False if it is not there."""
+    i = bisect_left(sorted_list, value)
+    if i < len(sorted_list) and sorted_list[i] == value:
+        del sorted_list[i]
+        return True
+    return False
+
+
+def _median(a: np.ndarray) -> float:
+    """Median by partial sorting (np.median's wrappers cost more than the work here)."""
+    m = len(a)
+    h = m // 2
+    if m % 2:
+        return float(np.partition(a, h)[h])
+    part = np.partition(a, (h - 1, h))
+    return float(0.5 * (part[h - 1] + part[h]))
+
+
+def median_interval(sorted_values) -> tuple[float, float, float]:
+    """Median of ``N`` sorted independent values and its distribution-free 95 % interval.
+
+    The interval is [v_(k), v_(N + 1 - k)] (order statistics, 1-based) with
+    k = floor((N + 1) / 2 - z sqrt(N) / 2), z = 1.96: the sign-test interval of a median
+    (the normal approximation of its binomial count), clamped to the extremes.
+
+    Parameters
+    ----------
+    sorted_values : sequence of float, length N >= 1
+
+    Returns
+    -------
+    median, low, high : float
+    """
+    v = sorted_values
+    n = len(v)
+    med = 0.5 * (v[(n - 1) // 2] + v[n // 2])
+    k = max(math.floor((n + 1) / 2.0 - _Z95 * math.sqrt(n) / 2.0), 1)
+    return float(med), float(v[k - 1]), float(v[n - k])
 
 
 def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -142,9 +294,20 @@ def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _tie_term(v: np.ndarray) -> float:
     """sum k (k - 1) (2k + 5) over the groups of k equal values (Sen 1968, eq. 2.6)."""
-    _, k = np.unique(v, return_counts=True)
-    k = k[k > 1].astype(float)
-    return float(np.sum(k * (k - 1) * (2 * k + 5)))
+    return float(_tie_sum(np.sort(v)))
+
+
+@njit(cache=True)
+def _tie_sum(v):  # pragma: no cover - compiled
+    total, k = 0.0, 1.0
+    for i in range(1, v.size + 1):
+        if i < v.size and v[i] == v[i - 1]:
+            k += 1.0
+            continue
+        if k > 1.0:
+            total += k * (k - 1.0) * (2.0 * k + 5.0)
+        k = 1.0
+    return total
 
 
 def theil_sen(x_s: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -170,11 +333,58 @@ def theil_sen(x_s: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
         raise ValueError('theil_sen: x_s must be strictly increasing with at least 2 points')
     i, j = _pairs(m)
     slopes = (y[j] - y[i]) / (x_s[j] - x_s[i])
+    return sen_interval(slopes, m, _tie_term(y), partial=True)
+
+
+def sen_interval(slopes: np.ndarray, m: int, ties: float, partial: bool = False
+                 ) -> tuple[float, float, float]:
+    """The median of the ``m (m - 1) / 2`` pairwise slopes of ``m`` points and the Sen
+    (1968, eq. 2.6) 95 % interval, from the order statistics.
+
+    Parameters
+    ----------
+    slopes : ndarray, shape (m (m - 1) / 2,)
+        Sorted, or in any order with ``partial`` (then found by partial sorting).
+    m : int
+    ties : float
+        The tie term of the values (:func:`_tie_term`; no ties in the times).
+    """
     nt = len(slopes)
-    sigsq = (m * (m - 1) * (2 * m + 5) - _tie_term(y)) / 18.0   # no ties in x_s
-    sigma = np.sqrt(max(sigsq, 0.0))
-    hi_i = min(int(np.round((nt + _Z95 * sigma) / 2.0)), nt - 1)
-    lo_i = max(int(np.round((nt - _Z95 * sigma) / 2.0)) - 1, 0)
+    sigsq = (m * (m - 1) * (2 * m + 5) - ties) / 18.0
+    sigma = math.sqrt(max(sigsq, 0.0))
+    hi_i = min(int(round((nt + _Z95 * sigma) / 2.0)), nt - 1)
+    lo_i = max(int(round((nt - _Z95 * sigma) / 2.0)) - 1, 0)
     mid = [(nt - 1) // 2, nt // 2]
-    part = np.partition(slopes, sorted({lo_i, hi_i, *mid}))
+    part = np.partition(slopes, sorted({lo_i, hi_i, *mid})) if partial else slopes
     return (float(0.5 * (part[mid[0]] + part[mid[1]])), float(part[lo_i]), float(part[hi_i]))
+
+
+_EMPTY = np.empty(0)
+
+
+@njit(cache=True)
+def _merge(S, rem, new):  # pragma: no cover - compiled
+    """One pass over the sorted slopes ``S``: drop the sorted values ``rem`` (each must be
+    there: else an empty array is returned) and insert the sorted values ``new``."""
+    out = np.empty(S.size - rem.size + new.size)
+    j = k = o = 0
+    for i in range(S.size):
+        v = S[i]
+        if j < rem.size and rem[j] == v:
+            j += 1
+            continue
+        if j < rem.size and rem[j] < v:
+            return out[:0]                  # a value to remove is not there
+        while k < new.size and new[k] < v:
+            out[o] = new[k]
+            o += 1
+            k += 1
+        out[o] = v
+        o += 1
+    if j < rem.size:
+        return out[:0]
+    while k < new.size:
+        out[o] = new[k]
+        o += 1
+        k += 1
+    return out

@@ -6,10 +6,12 @@ and a plain int serialises garbage.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64, Float64MultiArray, Header, MultiArrayDimension
 
 from ..monitor.levels import Level
@@ -42,6 +44,29 @@ def extract_speed(source: SpeedSource, msg) -> float | None:
             return None
         return float(msg.velocity[i]) if i < len(msg.velocity) else None
     return float(msg.data)
+
+
+#: CDR scalars read without rclpy: type -> (little-endian format, big-endian format)
+_CDR_SCALARS = {'std_msgs/msg/Float64': ('<d', '>d'), 'std_msgs/msg/Float32': ('<f', '>f')}
+_CDR_HEADERS = {b'\x00\x01': 0, b'\x00\x00': 1}        # CDR_LE, CDR_BE: format index
+
+
+def decode_speed(source: SpeedSource, data: bytes, cls) -> float | None:
+    """The measured speed in a serialized message, or None if it does not decode.
+
+    Float64 and Float32 are read from the CDR bytes (the 4-byte encapsulation header, then the
+    value: exactly what rclpy returns for them, without its per-message cost); any other type
+    or size goes through ``rclpy.serialization.deserialize_message`` and
+    :func:`extract_speed`."""
+    fmts = _CDR_SCALARS.get(source.msg_type)
+    if fmts is not None:
+        k = _CDR_HEADERS.get(bytes(data[:2]))
+        if k is not None and len(data) == 4 + struct.calcsize(fmts[k]):
+            return struct.unpack_from(fmts[k], data, 4)[0]
+    try:
+        return extract_speed(source, deserialize_message(data, cls))
+    except Exception:  # noqa: BLE001 - a damaged message is skipped and counted
+        return None
 
 
 def stamp(t_ns: int) -> Time:

@@ -31,6 +31,10 @@ ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 FLOAT_TYPE = 'std_msgs/msg/Float64'
 
 
+#: input messages per hand-over to the bag writer offline (the live node writes each at once)
+INPUT_BATCH = 1000
+
+
 class MonitorOutputs:
     """Publishes, records and logs what a session produces (see module doc).
 
@@ -72,6 +76,9 @@ class MonitorOutputs:
                       'rerun': SinkThread('Rerun recording', block=not live,
                                           stuck_after_s=stuck_s) if rerun else None}
         self.unfinished: list[str] = []
+        # offline, input messages go to the bag writer in batches (one hand-over per batch)
+        self._batch_inputs = not live
+        self._inputs: list[tuple] = []
         self.period_ns = int(diagnostics_period_s * 1e9)
         self.publish, self.log = publish, log
         base = f'{namespace.rstrip("/")}/{node_name}'
@@ -93,9 +100,27 @@ class MonitorOutputs:
     # ---- recording
     def log_input(self, topic: str, type_name: str, data: bytes, t_ns: int):
         """Record an input message as received (best-effort QoS in the bag's metadata)."""
-        self._bag_write(topic, type_name, data, t_ns, reliable=False)
+        if not self._batch_inputs:
+            self._bag_write(topic, type_name, data, t_ns, reliable=False)
+            return
+        self._inputs.append((topic, type_name, data, t_ns))
+        if len(self._inputs) >= INPUT_BATCH:
+            self._flush_inputs()
+
+    def _flush_inputs(self):
+        """Hand the batched input messages to the bag writer (before any other write, so the
+        bag stays in log-time order)."""
+        batch, self._inputs = self._inputs, []
+        bag, sink = self.bag, self.sinks['bag']
+        if batch and bag is not None and sink is not None:
+            def write():
+                for topic, type_name, data, t_ns in batch:
+                    bag.write(topic, type_name, data, t_ns, reliable=False)
+            sink.submit(write)
 
     def _bag_write(self, topic, type_name, data, t_ns, reliable=True):
+        if self._inputs:
+            self._flush_inputs()
         bag, sink = self.bag, self.sinks['bag']       # locals: close() may run meanwhile
         if bag is not None and sink is not None:
             sink.submit(lambda: bag.write(topic, type_name, data, t_ns, reliable=reliable))
@@ -121,7 +146,7 @@ class MonitorOutputs:
         if due:
             self._last_diag_ns = t_ns
             self._emit('diagnostics', self._diagnostics(t_ns, step), t_ns)
-            if step.overall.level > 0:
+            if step.level > 0:
                 self._emit('warnings', rm.diagnostic_array(
                     step.records, step.overall, self.node_name, self.hardware_id, t_ns,
                     only_not_ok=True), t_ns)
@@ -184,9 +209,10 @@ class MonitorOutputs:
             self._rerun(lambda rr=self.rerun: rr.log_basis(t_ns, basis))
 
     def on_omega(self, t_ns: int, omega_rad_s: float) -> None:
-        """Omega to the viewer log (rate-limited there)."""
-        if self.rerun is not None:
-            self._rerun(lambda rr=self.rerun: rr.log_omega(t_ns, omega_rad_s))
+        """Omega to the viewer log (rate-limited there; only what it keeps is handed over)."""
+        rr = self.rerun
+        if rr is not None and rr.omega_due(t_ns):
+            self._rerun(lambda: rr.log_omega(t_ns, omega_rad_s, due=True))
 
     def on_build(self, build: MonitorBuild) -> None:
         """A rebuilt model or zone map is in service: its zone map, Campbell diagram and mode
@@ -227,6 +253,7 @@ class MonitorOutputs:
             True if both finished; else ``unfinished`` says what could not be finished.
         """
         deadline = time.monotonic() + timeout_s
+        self._flush_inputs()
         owners = {'bag': self.bag, 'rerun': self.rerun}
         for key, sink in self.sinks.items():
             if sink is not None:

@@ -21,7 +21,7 @@ from ..io.progress import bar
 from ..monitor.session import TICK_S, InlineBuilds, MonitorBuild, MonitorSession
 from ..monitor.settings import MonitorSettings
 from ..monitor.sources import SPEED_TYPES, SpeedSource
-from .messages import extract_speed, message_class
+from .messages import decode_speed, message_class
 from .outputs import MonitorOutputs, input_statuses, open_outputs
 
 __all__ = ['ReplayResult', 'choose_source', 'replay']
@@ -180,7 +180,7 @@ def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
         if last_ns is not None and last_ns + stale_after_ns < m.log_time_ns:
             session.tick(last_ns + stale_after_ns)      # the live node's timer in a pause
         out.log_input(m.topic, m.type, m.data, m.log_time_ns)
-        value = _decode(m, cls, lambda msg: extract_speed(src, msg))
+        value = decode_speed(src, m.data, cls)
         if value is None:
             res.skipped += 1
             session.count('undecodable')
