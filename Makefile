@@ -10,7 +10,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 1 )))
 export MPLBACKEND := Agg
 
-.PHONY: venv test demo validate sweep bench clean
+.PHONY: venv test demo demo-fleet validate sweep bench clean
 
 $(STAMP): setup.py setup.cfg package.xml requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,14 @@ demo: $(STAMP)
 	@echo "demo bag:  $(OUT)/demo_bag (rosbag2 MCAP)"
 	@echo "outputs:   $$(ls -d $(OUT)/replay/replay_*)/bag (MCAP), $$(ls $(OUT)/replay/replay_*/*.rrd)"
 	@echo "viewer:    $(VENV)/bin/rerun $$(ls $(OUT)/replay/replay_*/*.rrd)"
+
+# a synthetic fleet of three turbines (one damaged bag) on a local 2-worker Ray; exit 1 is
+# the damaged bag being reported, as it should be
+demo-fleet: $(STAMP)
+	rm -rf $(OUT)/demo_fleet $(OUT)/fleet
+	$(VENV)/bin/gear-modal make-demo-fleet --out $(OUT)/demo_fleet
+	-$(VENV)/bin/gear-modal fleet $(OUT)/demo_fleet/fleet.yaml --out $(OUT)/fleet --workers 2
+	$(PY) -c "import duckdb; print(duckdb.connect('$(OUT)/fleet/fleet.duckdb', read_only=True).sql('SELECT turbine, zone, cause, round(time_inside_s, 1) AS inside_s, entries, round(time_warned_s, 1) AS warned_s FROM zone_exposure WHERE monitored AND entries > 0 ORDER BY turbine, zone'))"
 
 validate: $(STAMP)
 	$(VENV)/bin/gear-modal validate --plot $(OUT)/plots

@@ -101,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_replay(sub)
     _add_recover(sub)
     _add_make_demo_bag(sub)
+    _add_fleet(sub)
     _add_stiffness(sub)
     _add_validate(sub)
     _add_status(sub)
@@ -237,6 +238,31 @@ def _add_make_demo_bag(sub):
     p.add_argument('--out', type=Path, default=Path('out/demo_bag'), help='bag directory')
     p.add_argument('--duration', type=float, default=240.0, help='length in s')
     p.add_argument('--rate', type=float, default=20.0, help='sample rate in Hz')
+
+
+def _add_fleet(sub):
+    """The ``fleet`` and ``make-demo-fleet`` commands' arguments."""
+    p = sub.add_parser('fleet', formatter_class=_Fmt,
+                       help='replay every bag of a fleet on Ray: zone exposure per turbine',
+                       description='Replays every bag of a fleet file (turbines -> bags, '
+                                   'parameters, model) as a Ray task and stores per turbine, '
+                                   'bag, mode and zone the time inside, the time warned, the '
+                                   'entries, the closest approach and the minimum NF, the '
+                                   'levels and the speed and load histograms, as Parquet with '
+                                   'DuckDB views (fleet.duckdb) and a report. Bags already '
+                                   'done with the same settings are skipped (resume).')
+    p.add_argument('fleet', type=Path, help='fleet file (YAML)')
+    p.add_argument('--out', type=Path, default=Path('out/fleet'), help='result store')
+    p.add_argument('--workers', type=int, default=2, help='local Ray worker processes')
+    p.add_argument('--address', default=None,
+                   help='an existing Ray cluster (e.g. ray://head:10001 or auto) instead of '
+                        'the local one')
+    p.add_argument('--outputs', action='store_true',
+                   help='also keep each replay\'s MCAP bag and .rrd (under OUT/outputs)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p = sub.add_parser('make-demo-fleet', formatter_class=_Fmt,
+                       help='write a synthetic fleet of three turbines (one damaged bag)')
+    p.add_argument('--out', type=Path, default=Path('out/demo_fleet'), help='fleet directory')
 
 
 def _add_stiffness(sub):
@@ -418,6 +444,30 @@ def cmd_make_demo_bag(args) -> int:
         raise GearModalError('--duration and --rate must be positive')
     counts = write_demo_bag(args.out, args.duration, args.rate)
     print(f'wrote demo bag {args.out}: ' + ', '.join(f'{t} ({n})' for t, n in counts.items()))
+    return 0
+
+
+def cmd_fleet(args) -> int:
+    from .fleet import run_fleet
+    if args.workers < 1:
+        raise GearModalError(f'--workers {args.workers}: need at least 1')
+    run = run_fleet(args.fleet, args.out, args.workers, args.address,
+                    progress=not args.no_progress, outputs=args.outputs)
+    rate = f', {run.samples / run.wall_s:.0f} samples/s' if run.done else ''
+    print(f'fleet {args.fleet}: {len(run.done)} bags replayed, {len(run.skipped)} already done '
+          f'(skipped), {len(run.failed)} failed; {run.wall_s:.1f} s{rate}')
+    for turbine, bag, why in run.failed:
+        print(f'  failed: {turbine} {bag}: {why}')
+    print(f'results: {run.root}/bags/*/*.parquet; views: {run.database}')
+    print(f'report: {", ".join(str(p) for p in run.report)}')
+    print(f"query: duckdb {run.database} \"SELECT * FROM zone_exposure WHERE monitored\"")
+    return 1 if run.failed else 0
+
+
+def cmd_make_demo_fleet(args) -> int:
+    from ..ros.demo_bag import write_demo_fleet
+    fleet = write_demo_fleet(args.out)
+    print(f'wrote demo fleet {fleet} (3 turbines, 7 bags, T03/day_3 damaged)')
     return 0
 
 
@@ -661,7 +711,8 @@ def main(argv=None) -> int:
         return {'sweep': cmd_sweep, 'zones': cmd_zones, 'validate': cmd_validate,
                 'stiffness': cmd_stiffness,
                 'replay': cmd_replay, 'make-demo-bag': cmd_make_demo_bag,
-                'recover': cmd_recover, 'status': cmd_status}[args.command](args)
+                'recover': cmd_recover, 'status': cmd_status, 'fleet': cmd_fleet,
+                'make-demo-fleet': cmd_make_demo_fleet}[args.command](args)
     except (GearModalError, ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f'gear-modal {args.command}: error: {exc}', file=sys.stderr)
         return 2

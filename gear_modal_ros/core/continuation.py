@@ -21,14 +21,16 @@ The tracker's state (last basis, Omega, derivative) is what the ROS node updates
 """
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
 
-from .basis import (SELECTION_COST, BasisSolution, ModeReferences, _abs2, basis_from_spectrum,
-                    content_scores, contested_members, same_family, select_basis)
+from .basis import (SELECTION_COST, BasisSolution, ModeReferences, _abs2,
+                    basis_from_spectrum, content_scores, contested_members,
+                    same_family, select_basis)
 from .hill import hyper_matrix_static, solve_dense
 from .incremental import StructuredHill
 from .system import ElasticReduction
@@ -230,6 +232,7 @@ class ContinuationTracker:
     # incremental path guards (see _incremental)
     STEP_FRAC = 0.02          # |dOmega| <= max(2 % of Omega, 2 rad/s)
     STEP_MIN_RAD_S = 2.0
+    MAX_SUBSTEPS = 8          # a larger step is solved densely
     TRACK_FRAC = 0.05         # a corrected eigenvalue farther than 5 % of Omega from its
                               # prediction has left the track: dense
     MEMBER_MARGIN = 0.05      # members within this selection cost of the tracked one: corrected
@@ -292,6 +295,24 @@ class ContinuationTracker:
         om = float(omega_rad_s)
         if not np.isfinite(om) or om <= 0:
             raise ValueError(f'mesh frequency {omega_rad_s!r} rad/s: must be positive and finite')
+        for w in self._substeps(om):
+            self._step(w)
+        return self._step(om)
+
+    def _substeps(self, om: float) -> np.ndarray:
+        """Intermediate mesh frequencies for a step a little too large for one incremental
+        update (a start-up ramp, a basis period with a fast speed change): up to MAX_SUBSTEPS
+        incremental updates (~0.6 ms each at n = 10) instead of a dense solve (~35 ms)."""
+        b = self.basis
+        if b is None or self.structured is None or self._modal is None:
+            return np.empty(0)
+        lo = min(om, b.omega_rad_s)
+        k = math.ceil(abs(om - b.omega_rad_s) / max(self.STEP_FRAC * lo, self.STEP_MIN_RAD_S))
+        if not 1 < k <= self.MAX_SUBSTEPS:
+            return np.empty(0)
+        return np.linspace(b.omega_rad_s, om, k + 1)[1:-1]
+
+    def _step(self, om: float) -> BasisSolution:
         predicted = self.predict(om)
         new = None
         if self.structured is not None and predicted is not None:

@@ -141,11 +141,13 @@ class ZoneMap:
     def _log_nf(self) -> np.ndarray:
         return np.log(np.clip(self.nf, 1e-300, 1e300))
 
-    def nf_at(self, mode: int, harmonic: int, omega_rad_s: float) -> float:
-        """NF_(mode, harmonic) interpolated (in log) on the sweep grid."""
+    def nf_at(self, mode: int, harmonic: int, omega_rad_s):
+        """NF_(mode, harmonic) interpolated (in log) on the sweep grid: a float, or an array
+        for an array of Omega."""
         n = (self.nf.shape[2] - 1) // 2
         y = self._log_nf[:, mode - 1, n + harmonic]
-        return float(np.exp(np.interp(omega_rad_s, self.omega_rad_s, y)))
+        v = np.exp(np.interp(omega_rad_s, self.omega_rad_s, y))
+        return float(v) if np.ndim(v) == 0 else v
 
     def eigenvalue_at(self, mode: int, omega_rad_s: float) -> complex:
         lam = self.eigenvalues[:, mode - 1]

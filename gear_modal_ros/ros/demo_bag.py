@@ -12,12 +12,15 @@ both with 0.2 % measurement noise at ``rate_hz``.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from ..io.bag import BagWriter
+from ..io.resources import config_path
 from ..units import RPM_PER_RAD_S, TWO_PI
 from .messages import stamp
 
@@ -40,10 +43,13 @@ def mesh_profile(t: np.ndarray, seed: int = 0) -> np.ndarray:
 
 
 def write_demo_bag(directory, duration_s: float = 240.0, rate_hz: float = 20.0,
-                   start_ns: int = 1_700_000_000_000_000_000, seed: int = 0) -> dict:
+                   start_ns: int = 1_700_000_000_000_000_000, seed: int = 0,
+                   speed_scale: float = 1.0) -> dict:
+    """Write the demo run (its speeds times ``speed_scale``) to a new bag directory;
+    returns the messages per topic."""
     rng = np.random.default_rng(seed + 1)
     t = np.arange(0.0, duration_s, 1.0 / rate_hz)
-    omega = mesh_profile(t, seed)
+    omega = mesh_profile(t, seed) * speed_scale
     wheel_rad_s = omega / WHEEL_TEETH
     pinion_rad_s = wheel_rad_s * WHEEL_TEETH / PINION_TEETH
     counts = {'/rotor_speed': 0, '/generator/joint_states': 0}
@@ -62,3 +68,44 @@ def write_demo_bag(directory, duration_s: float = 240.0, rate_hz: float = 20.0,
             counts['/rotor_speed'] += 1
             counts['/generator/joint_states'] += 1
     return counts
+
+
+#: the demo fleet: turbine -> (speed scale, seeds of its bags); T02 runs ~1 % slower (its dwell
+#: sits at the mode-3 combination zone), T03 4 % faster (its gusts reach the 3 x mesh zone)
+DEMO_FLEET = {'T01': (1.0, (11, 12)), 'T02': (0.99, (21, 22)), 'T03': (1.04, (31, 32))}
+
+
+def write_demo_fleet(directory, rate_hz: float = 10.0) -> Path:
+    """A synthetic fleet (``gear-modal make-demo-fleet``): :data:`DEMO_FLEET`'s turbines with
+    two days each, one day apart, a damaged third bag of T03 (its MCAP file overwritten by
+    noise: not readable) and ``fleet.yaml`` listing them with the monitor's parameters.
+
+    Returns
+    -------
+    Path
+        The fleet file.
+    """
+    root = Path(directory)
+    root.mkdir(parents=True, exist_ok=True)
+    day_ns = 86_400_000_000_000
+    for turbine, (scale, seeds) in DEMO_FLEET.items():
+        for d, seed in enumerate(seeds):
+            write_demo_bag(root / turbine / f'day_{d + 1}', 240.0, rate_hz,
+                           1_700_000_000_000_000_000 + d * day_ns, seed, scale)
+    bad = root / 'T03' / 'day_3'
+    write_demo_bag(bad, 60.0, rate_hz, seed=33)
+    for f in bad.glob('*.mcap'):
+        f.write_bytes(np.random.default_rng(3).bytes(f.stat().st_size))
+    params = config_path('monitor.yaml')
+    fleet = root / 'fleet.yaml'
+    fleet.write_text(f"""# the demo fleet (gear-modal make-demo-fleet); paths relative to this file
+params: {params}
+turbines:
+  T01:
+    bags: [T01/day_*]
+  T02:
+    bags: [T02/day_*]
+  T03:
+    bags: [T03/day_*]          # day_3 is damaged: reported as failed, the others go on
+""")
+    return fleet

@@ -12,7 +12,8 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64, Float64MultiArray, Header, MultiArrayDimension
+from std_msgs.msg import (Float64, Float64MultiArray, Header,
+                          MultiArrayDimension)
 
 from ..monitor.levels import Level
 from ..monitor.prediction import WarningRecord

@@ -143,7 +143,7 @@ class MonitorOutputs:
         # a level change or a zone entered/left goes out at once, the rest every period
         due = (self._last_diag_ns is None or step.changes or step.events
                or t_ns - self._last_diag_ns >= self.period_ns)
-        if due:
+        if due and (self.bag is not None or self.publish is not None):   # anyone to get it
             self._last_diag_ns = t_ns
             self._emit('diagnostics', self._diagnostics(t_ns, step), t_ns)
             if step.level > 0:

@@ -78,14 +78,16 @@ def choose_source(topics: dict, cfg: MonitorSettings, topic: str | None = None) 
 class _ReplayOutputs(MonitorOutputs):
     """The outputs of a replay, also keeping the level changes and the load changes."""
 
-    def bind(self, res: ReplayResult):
-        self.res, self.clock_ns = res, 0
+    def bind(self, res: ReplayResult, observer=None):
+        self.res, self.clock_ns, self.observer = res, 0, observer
         return self
 
     def on_step(self, t_ns, step):
         super().on_step(t_ns, step)
         self.res.changes.extend(step.changes)
         self.res.events.extend(step.events)
+        if self.observer is not None:
+            self.observer.on_step(step)
 
     def on_build(self, build: MonitorBuild):
         super().on_build(build)
@@ -105,7 +107,8 @@ def _torque_topic(contents, settings: MonitorSettings, model) -> str | None:
 
 
 def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
-           node_name: str = 'gear_modal_monitor', progress: bool = False) -> ReplayResult:
+           node_name: str = 'gear_modal_monitor', progress: bool = False,
+           first: MonitorBuild | None = None, observer=None) -> ReplayResult:
     """Replay a bag through the monitoring session, as the live node would have run it.
 
     Parameters
@@ -117,6 +120,14 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
         Replaces ``output_dir``: the replay's bag and .rrd go to ``out_dir/replay_<bag>``.
     topic : str or None
         The speed topic (default: the configured one, else the only speed-typed topic).
+    first : MonitorBuild or None
+        The model and zone map built for ``cfg`` already (a fleet builds them once per
+        model); default: built here.
+    observer : callable or None
+        ``observer(session)``, called once the session exists, returns an object given
+        every evaluation (``on_step(step)``) and every load sample (``on_torque(t_s,
+        pinion torque N m)``), e.g. an :class:`~gear_modal_ros.monitor.exposure.
+        ExposureCollector`.
 
     Returns
     -------
@@ -131,7 +142,8 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
     src = choose_source(contents.topics, cfg, topic)
     res = ReplayResult(src, problems=list(contents.problems))
     settings = cfg.replace(output_dir=str(out_dir))
-    first = build_monitor(settings, progress=progress)
+    if first is None:
+        first = build_monitor(settings, progress=progress)
     torque_topic = _torque_topic(contents, settings, first.model)
     msgs = [m for m in contents.messages if m.topic in (src.topic, torque_topic)]
     # a new folder per replay: the bag's name and the time (a replay never overwrites another)
@@ -141,8 +153,8 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
                                     cls=_ReplayOutputs)
     session = None
     try:                          # from here on an interrupt still finishes both logs
-        out.bind(res)
         session = MonitorSession(first, build_monitor, out, InlineBuilds(), sources=[src])
+        out.bind(res, observer(session) if observer is not None else None)
         out.extra_statuses = input_statuses(out, session)
         _run(session, out, msgs, src, torque_topic, res, progress)
     finally:
@@ -176,6 +188,9 @@ def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
                 res.skipped += 1
             else:
                 session.feed_torque(m.log_time_ns, value)
+                if out.observer is not None:
+                    out.observer.on_torque(m.log_time_ns * 1e-9,
+                                           value * session.settings.inputs.torque_ratio)
             continue
         if last_ns is not None and last_ns + stale_after_ns < m.log_time_ns:
             session.tick(last_ns + stale_after_ns)      # the live node's timer in a pause

@@ -1,0 +1,302 @@
+"""Fleet reanalysis (``gear-modal fleet FLEET.yaml``): every bag of every turbine replayed as a
+Ray task, the exposure to every zone stored as Parquet and queried with DuckDB.
+
+- Each bag is replayed by :func:`replay_bag`: the bag replay of the live node's monitoring
+  session (:func:`~gear_modal_ros.ros.replay.replay`, outputs off unless ``--outputs``) with an
+  :class:`~gear_modal_ros.monitor.exposure.ExposureCollector` watching every evaluation.
+- The model and zone map are built once per distinct settings on the driver (from the zone
+  cache when it has them) and shipped to the workers through Ray's object store.
+- Local Ray by default (``--workers`` processes, bound to 127.0.0.1, no dashboard); an existing
+  cluster with ``--address``. A task whose worker is lost is retried (``MAX_RETRIES``); a bag
+  that cannot be read is stored as failed with its reason, the others go on.
+- Results are keyed by the bag's content and the settings (model file included): a re-run
+  skips every bag already done, so an interrupted run resumes.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ..errors import GearModalError
+from ..io.fleet_store import ResultStore, load_fleet, write_views
+
+__all__ = ['MAX_RETRIES', 'FleetRun', 'replay_bag', 'bag_tables', 'run_fleet', 'fleet_report']
+
+#: a task whose worker process died is run again this many times
+MAX_RETRIES = 2
+
+
+@dataclass
+class FleetRun:
+    """What a fleet run did."""
+
+    root: Path
+    done: list = field(default_factory=list)       # keys replayed now
+    skipped: list = field(default_factory=list)    # keys done before
+    failed: list = field(default_factory=list)     # (turbine, bag, reason)
+    wall_s: float = 0.0
+    samples: int = 0
+    database: Path | None = None
+    report: list = field(default_factory=list)
+
+
+def replay_bag(bag, build, outputs_dir=None) -> dict:
+    """Replay one fleet bag and return its tables (name -> pyarrow Table) and a summary.
+
+    A bag that cannot be replayed (unreadable, no speed topic) gives a ``failed`` row with the
+    reason instead of an exception.
+    """
+    from ..monitor.exposure import ExposureCollector
+    from ..ros.replay import replay
+    t0 = time.perf_counter()
+    settings = bag.settings if outputs_dir else bag.settings.replace(
+        mcap_enabled=False, rerun_enabled=False)
+    holder = {}
+
+    def observer(session):
+        p = settings.prediction
+        holder['c'] = ExposureCollector(session.pipe.predictor, p.stale_s + 0.25,
+                                        session.model.pinion_torque_N_m)
+        return holder['c']
+    with tempfile.TemporaryDirectory(prefix='gear_modal_fleet_') as tmp:
+        try:
+            res = replay(bag.path, settings, outputs_dir or tmp, first=build, observer=observer)
+        except (GearModalError, OSError) as exc:
+            return bag_tables(bag, None, None, time.perf_counter() - t0,
+                              f'{type(exc).__name__}: {exc}')
+    return bag_tables(bag, res, holder['c'], time.perf_counter() - t0)
+
+
+def _schemas():
+    import pyarrow as pa
+    s, f, i, b = pa.string(), pa.float64(), pa.int64(), pa.bool_()
+    common = [('turbine', s), ('bag', s), ('key', s)]
+    return {
+        'bags': common + [('status', s), ('reason', s), ('problems', s), ('samples', i),
+                          ('skipped', i), ('start_ns', i), ('duration_s', f), ('wall_s', f),
+                          ('model_hash', s), ('bag_hash', s), ('settings_hash', s)],
+        'exposure': common + [('mode', i), ('zone', s), ('kind', s), ('harmonic', i),
+                              ('cause', s), ('omega_lo_rad_s', f), ('omega_hi_rad_s', f),
+                              ('monitored', b), ('time_inside_s', f), ('entries', i),
+                              ('time_warned_s', f), ('min_margin_rad_s', f),
+                              ('min_nf_inside', f)],
+        'levels': common + [('mode', i), ('level', s), ('seconds', f)],
+        'histograms': common + [('quantity', s), ('bin_lo', f), ('bin_hi', f), ('seconds', f)],
+        'changes': common + [('t_s', f), ('mode', i), ('label', s), ('old', i), ('new', i),
+                             ('message', s)],
+        'events': common + [('t_s', f), ('mode', i), ('label', s), ('event', s), ('cause', s),
+                            ('omega_rad_s', f), ('shaft_rpm', f), ('informational', b)],
+    }
+
+
+def _table(name: str, rows: list[dict]):
+    import pyarrow as pa
+    schema = pa.schema(_schemas()[name])
+    return pa.table({n: [r[n] for r in rows] for n in schema.names}, schema=schema)
+
+
+def bag_tables(bag, res, collector, wall_s: float, reason: str = '') -> dict:
+    """The tables of one replayed bag (or of one that failed, with ``reason``)."""
+    who = {'turbine': bag.turbine, 'bag': str(bag.path), 'key': bag.key}
+    row = dict(who, status='failed' if res is None else 'done', reason=reason,
+               problems='; '.join(res.problems) if res else '', samples=res.samples if res
+               else 0, skipped=res.skipped if res else 0, start_ns=res.start_ns if res else 0,
+               duration_s=collector.t_last_s - collector.t_first_s if collector else 0.0,
+               wall_s=wall_s,
+               model_hash=collector.pred.zone_map.model_hash if collector else '',
+               bag_hash=bag.bag_hash, settings_hash=bag.settings_hash)
+    tables = {'bags': [row], 'exposure': [], 'levels': [], 'histograms': [], 'changes': [],
+              'events': []}
+    if res is not None:
+        tables['exposure'] = [dict(who, **asdict(e)) for e in collector.finish()]
+        tables['levels'] = [dict(who, mode=m, level=lv, seconds=sec)
+                            for (m, lv), sec in sorted(collector.level_s.items())]
+        tables['histograms'] = [dict(who, quantity=q, bin_lo=lo, bin_hi=hi, seconds=sec)
+                                for q, lo, hi, sec in collector.histograms()]
+        tables['changes'] = [dict(who, t_s=c.t_s, mode=c.mode, label=c.label, old=int(c.old),
+                                  new=int(c.new), message=c.message) for c in res.changes]
+        tables['events'] = [dict(who, **{k: v for k, v in asdict(e).items()})
+                            for e in res.events]
+    return {'tables': {k: _table(k, v) for k, v in tables.items()}, 'summary': row}
+
+
+def _start_ray(workers: int, address: str | None):
+    """Local Ray on loopback (no dashboard, no usage reporting), or the cluster at
+    ``address``."""
+    os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')
+    if address is None:
+        # Ray's local-only mode: the node IP is 127.0.0.1 and every server binds to it
+        os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
+    import ray
+    kw = dict(include_dashboard=False, logging_level='ERROR', log_to_driver=False,
+              configure_logging=True)
+    if address is None:
+        kw.update(num_cpus=workers, object_store_memory=256 << 20,
+                  _node_ip_address='127.0.0.1')
+    else:
+        kw.update(address=address)
+    ray.init(**kw)
+    return ray
+
+
+def _builds(ray, bags) -> dict:
+    """One model and zone map per distinct settings, in the object store."""
+    from ..io.builds import build_monitor
+    refs = {}
+    for b in bags:
+        if b.settings_hash not in refs:
+            refs[b.settings_hash] = ray.put(build_monitor(b.settings))
+    return refs
+
+
+def run_fleet(fleet_file, out_dir, workers: int = 2, address: str | None = None,
+              progress: bool = True, outputs: bool = False) -> FleetRun:
+    """Replay every bag of a fleet not already in the store at ``out_dir`` (see module).
+
+    Returns
+    -------
+    FleetRun
+    """
+    t0 = time.perf_counter()
+    bags = load_fleet(fleet_file)
+    store = ResultStore(out_dir)
+    run = FleetRun(store.root, skipped=[b.key for b in bags if store.done(b.key)])
+    todo = [b for b in bags if not store.done(b.key)]
+    todo = list({b.key: b for b in todo}.values())          # a bag listed twice: once
+    if todo:
+        _run_tasks(todo, store, run, workers, address, progress, outputs)
+    keys = list(dict.fromkeys(b.key for b in bags))
+    run.failed = [(s['turbine'], s['bag'], s['reason']) for s in map(store.summary, keys)
+                  if s['status'] == 'failed']
+    run.database = write_views(store.root, keys)
+    run.report = fleet_report(run.database, store.root)
+    run.wall_s = time.perf_counter() - t0
+    return run
+
+
+def _run_tasks(todo, store, run, workers, address, progress, outputs):
+    handler = signal.getsignal(signal.SIGTERM)
+    ray = _start_ray(workers, address)
+    # ray.init installs its own SIGTERM handler (it exits at once): keep the caller's, so an
+    # interrupted run shuts Ray down and keeps every result stored so far
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        task = ray.remote(max_retries=MAX_RETRIES, num_cpus=1)(replay_bag)
+        builds = _builds(ray, todo)
+        pending = {}
+        for b in todo:
+            out = str(store.root / 'outputs' / b.turbine) if outputs else None
+            pending[task.remote(b, builds[b.settings_hash], out)] = b
+        bar = _bar(len(pending), progress)
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            b = pending.pop(ready[0])
+            result = _result(ray, ready[0], b)
+            store.write(b.key, result['tables'], result['summary'])
+            run.done.append(b.key)
+            run.samples += result['summary']['samples']
+            bar.update(1)
+        bar.close()
+    finally:
+        ray.shutdown()
+
+
+def _result(ray, ref, bag) -> dict:
+    """The task's result; a task lost for good (its worker died every time) is a failure."""
+    try:
+        return ray.get(ref)
+    except (ray.exceptions.RayTaskError, ray.exceptions.WorkerCrashedError,
+            ray.exceptions.RayError) as exc:
+        why = str(exc).strip().splitlines()[0][:300]
+        return bag_tables(bag, None, None, 0.0, f'{type(exc).__name__}: {why}')
+
+
+def _bar(total: int, progress: bool):
+    from tqdm import tqdm
+    return tqdm(total=total, desc='fleet', unit='bag', disable=not progress, leave=False)
+
+
+def fleet_report(database, root) -> list[Path]:
+    """``fleet_report.png`` (time inside and warned per turbine and monitored zone; the
+    warnings of every turbine over time) and ``fleet_report.html`` (the tables)."""
+    import duckdb
+    con = duckdb.connect(str(database), read_only=True)
+    try:
+        expo = con.execute(
+            'SELECT turbine, zone, cause, time_inside_s, time_warned_s, entries, '
+            'min_margin_rad_s, min_nf_inside, bags FROM zone_exposure WHERE monitored '
+            'ORDER BY turbine, zone').fetchall()
+        bags = con.execute('SELECT turbine, bag, status, reason, samples, duration_s FROM bags '
+                           'ORDER BY turbine, bag').fetchall()
+        changes = con.execute('SELECT c.turbine, c.t_s, c.new, b.start_ns FROM changes c '
+                              'JOIN bags b USING (key) WHERE c.mode = 0 '
+                              'ORDER BY c.turbine, c.t_s').fetchall()
+    finally:
+        con.close()
+    root = Path(root)
+    png = _report_png(expo, changes, root / 'fleet_report.png')
+    html = root / 'fleet_report.html'
+    html.write_text(_report_html(expo, bags, png.name))
+    return [png, html]
+
+
+def _report_png(expo, changes, path: Path) -> Path:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+    turbines = sorted({r[0] for r in expo} | {r[0] for r in changes})
+    zones = sorted({r[1] for r in expo})
+    fig, ax = plt.subplots(2, 1, figsize=(11, 8), gridspec_kw={'height_ratios': [3, 2]})
+    width = 0.8 / max(len(turbines), 1)
+    for i, tb in enumerate(turbines):
+        inside = [next((r[3] for r in expo if r[0] == tb and r[1] == z), 0.0) for z in zones]
+        warned = [next((r[4] for r in expo if r[0] == tb and r[1] == z), 0.0) for z in zones]
+        x = np.arange(len(zones)) + i * width
+        ax[0].bar(x, warned, width, color=f'C{i}', alpha=0.35)
+        ax[0].bar(x, inside, width * 0.5, color=f'C{i}', label=tb)
+    ax[0].set_xticks(np.arange(len(zones)) + 0.4 - width / 2, zones, rotation=30, ha='right')
+    ax[0].set_ylabel('time [s] (narrow: inside the zone, wide: mode warned)')
+    ax[0].set_title('Exposure per turbine and monitored zone, summed over bags')
+    ax[0].legend(title='turbine')
+    for i, tb in enumerate(turbines):
+        pts = [(t, lv) for name, t, lv, _ in changes if name == tb]
+        if pts:
+            t = np.array([p[0] for p in pts])
+            ax[1].step((t - t.min()) / 3600.0, [p[1] + 0.06 * i for p in pts], where='post',
+                       color=f'C{i}', label=tb)
+    ax[1].set_yticks([0, 1, 2, 3], ['OK', 'WARN', 'ERROR', 'STALE'])
+    ax[1].set_xlabel('time since the turbine\'s first bag [h]')
+    ax[1].set_ylabel('overall level')
+    ax[1].set_title('Warnings over time')
+    ax[1].legend(title='turbine', loc='upper right')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _report_html(expo, bags, png: str) -> str:
+    def cell(v):
+        if isinstance(v, float):
+            return '' if math.isnan(v) else ('inf' if math.isinf(v) else f'{v:.3g}')
+        return str(v)
+
+    def table(head, rows):
+        h = ''.join(f'<th>{x}</th>' for x in head)
+        body = ''.join('<tr>' + ''.join(f'<td>{cell(v)}</td>' for v in r) + '</tr>'
+                       for r in rows)
+        return f'<table border="1" cellpadding="3"><tr>{h}</tr>{body}</table>'
+    return ('<html><head><meta charset="utf-8"><title>gear_modal_ros fleet report</title>'
+            '</head><body><h1>Fleet report</h1>'
+            f'<img src="{png}" width="900"><h2>Exposure per turbine and monitored zone</h2>'
+            + table(['turbine', 'zone', 'cause', 'inside [s]', 'warned [s]', 'entries',
+                     'min margin [rad/s]', 'min NF inside', 'bags'], expo)
+            + '<h2>Bags</h2>'
+            + table(['turbine', 'bag', 'status', 'reason', 'samples', 'duration [s]'], bags)
+            + '</body></html>')
