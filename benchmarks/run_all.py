@@ -11,7 +11,9 @@
    arrival at the node (diagnostics header stamp) to the diagnostics' arrival back at the
    publisher (median, p99), and the node's CPU use;
 5. node during background rebuilds: two settings changes that need a new zone map at 20 Hz
-   input; the rebuild time, the largest gap of /diagnostics and of the recorded input.
+   input; the rebuild time, the largest gap of /diagnostics and of the recorded input;
+6. replay throughput of a 10 min, 100 Hz bag, both trend estimators (``fleet_bench.py``);
+7. fleet throughput on a local Ray with 1 and 2 workers (``fleet_bench.py``).
 
 Timings are wall-clock minima/medians on this machine; tests never assert them.
 """
@@ -33,11 +35,13 @@ import scipy.sparse.linalg as spla
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from gear_modal_ros.core.continuation import ContinuationTracker  # noqa: E402
 from gear_modal_ros.model.generators import torsional_chain  # noqa: E402
 from gear_modal_ros.core.hill import hyper_matrix  # noqa: E402
 from gear_modal_ros.model.loader import load_model  # noqa: E402
+from fleet_bench import fleet_throughput, replay_throughput  # noqa: E402
 
 
 def timed(fn, repeat=5):
@@ -288,10 +292,15 @@ def main():
     ap.add_argument('--quick', action='store_true',
                     help='dense sweep on every 50th point only (scaled), not on all 1491')
     ap.add_argument('--only-node', action='store_true', help='sections 4 and 5 only')
+    ap.add_argument('--only-fleet', action='store_true', help='sections 6 and 7 only')
     args = ap.parse_args()
     if args.only_node:
         node_latency(args.node_seconds)
         node_rebuild()
+        return
+    if args.only_fleet:
+        replay_throughput()
+        fleet_throughput()
         return
     red = load_model(ROOT / 'config' / 'paper_case.yaml').system().elastic()
     per_omega(red)
@@ -302,6 +311,8 @@ def main():
     if not args.skip_node:
         node_latency(args.node_seconds)
         node_rebuild()
+    replay_throughput()
+    fleet_throughput()
 
 
 if __name__ == '__main__':

@@ -233,24 +233,40 @@ def fleet_report(database, root) -> list[Path]:
             'ORDER BY turbine, zone').fetchall()
         bags = con.execute('SELECT turbine, bag, status, reason, samples, duration_s FROM bags '
                            'ORDER BY turbine, bag').fetchall()
-        changes = con.execute('SELECT c.turbine, c.t_s, c.new, b.start_ns FROM changes c '
-                              'JOIN bags b USING (key) WHERE c.mode = 0 '
-                              'ORDER BY c.turbine, c.t_s').fetchall()
+        changes = con.execute('SELECT c.turbine, c.bag, c.t_s, c.new FROM changes c '
+                              'WHERE c.mode = 0 ORDER BY c.turbine, c.bag, c.t_s').fetchall()
+        spans = con.execute("SELECT turbine, bag, start_ns * 1e-9, duration_s FROM bags "
+                            "WHERE status = 'done' ORDER BY turbine, start_ns").fetchall()
     finally:
         con.close()
     root = Path(root)
-    png = _report_png(expo, changes, root / 'fleet_report.png')
+    png = _report_png(expo, _level_spans(spans, changes), root / 'fleet_report.png')
     html = root / 'fleet_report.html'
     html.write_text(_report_html(expo, bags, png.name))
     return [png, html]
 
 
-def _report_png(expo, changes, path: Path) -> Path:
+def _level_spans(spans, changes) -> dict:
+    """Per turbine: (start, length, level) of the overall level on its operating time (its
+    bags one after the other, the gaps between them left out) and the bag boundaries [s]."""
+    out: dict = {}
+    for turbine, bag, t0, dur in spans:
+        rows, bounds = out.setdefault(turbine, ([], [0.0]))
+        off = bounds[-1]
+        ch = [(t - t0, lv) for tb, b, t, lv in changes if tb == turbine and b == bag]
+        for (t, lv), nxt in zip(ch, ch[1:] + [(dur, None)]):
+            rows.append((off + max(t, 0.0), max(nxt[0] - t, 0.0), lv))
+        bounds.append(off + dur)
+    return out
+
+
+def _report_png(expo, levels: dict, path: Path) -> Path:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
-    turbines = sorted({r[0] for r in expo} | {r[0] for r in changes})
+    expo = [r for r in expo if r[3] > 0 or r[4] > 0]              # zones the fleet met
+    turbines = sorted({r[0] for r in expo} | set(levels))
     zones = sorted({r[1] for r in expo})
     fig, ax = plt.subplots(2, 1, figsize=(11, 8), gridspec_kw={'height_ratios': [3, 2]})
     width = 0.8 / max(len(turbines), 1)
@@ -262,23 +278,37 @@ def _report_png(expo, changes, path: Path) -> Path:
         ax[0].bar(x, inside, width * 0.5, color=f'C{i}', label=tb)
     ax[0].set_xticks(np.arange(len(zones)) + 0.4 - width / 2, zones, rotation=30, ha='right')
     ax[0].set_ylabel('time [s] (narrow: inside the zone, wide: mode warned)')
-    ax[0].set_title('Exposure per turbine and monitored zone, summed over bags')
+    ax[0].set_title('Exposure per turbine and monitored zone met, summed over bags')
     ax[0].legend(title='turbine')
-    for i, tb in enumerate(turbines):
-        pts = [(t, lv) for name, t, lv, _ in changes if name == tb]
-        if pts:
-            t = np.array([p[0] for p in pts])
-            ax[1].step((t - t.min()) / 3600.0, [p[1] + 0.06 * i for p in pts], where='post',
-                       color=f'C{i}', label=tb)
-    ax[1].set_yticks([0, 1, 2, 3], ['OK', 'WARN', 'ERROR', 'STALE'])
-    ax[1].set_xlabel('time since the turbine\'s first bag [h]')
-    ax[1].set_ylabel('overall level')
-    ax[1].set_title('Warnings over time')
-    ax[1].legend(title='turbine', loc='upper right')
+    _level_lanes(ax[1], turbines, levels)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+_LANE_COLORS = {0: '#4caf50', 1: '#ff9800', 2: '#e53935', 3: '#9e9e9e'}
+
+
+def _level_lanes(ax, turbines, levels: dict):
+    """One lane per turbine: its overall level along its operating time."""
+    import numpy as np
+    from matplotlib.patches import Patch
+    total = max((b[-1] for _, b in levels.values()), default=0.0)
+    scale, unit = (3600.0, 'h') if total > 7200 else (60.0, 'min')
+    for i, tb in enumerate(turbines):
+        rows, bounds = levels.get(tb, ([], [0.0]))
+        for lv in _LANE_COLORS:
+            segs = [(t / scale, d / scale) for t, d, v in rows if v == lv]
+            ax.broken_barh(segs, (i - 0.35, 0.7), color=_LANE_COLORS[lv])
+        ax.vlines(np.asarray(bounds[1:-1]) / scale, i - 0.45, i + 0.45, color='k', lw=1.5)
+    ax.set_yticks(range(len(turbines)), turbines)
+    ax.set_ylim(-0.6, len(turbines) + 0.2)                   # room for the legend
+    ax.set_xlabel(f'operating time [{unit}] (the bags one after the other; black: a new bag)')
+    ax.set_title('Overall level over each turbine\'s operating time')
+    ax.legend(handles=[Patch(color=c, label=n) for c, n in
+                       zip(_LANE_COLORS.values(), ('OK', 'WARN', 'ERROR', 'STALE'))],
+              loc='upper right', ncols=4, fontsize=8)
 
 
 def _report_html(expo, bags, png: str) -> str:
