@@ -301,6 +301,11 @@ class SessionSink(Protocol):
 
     def on_basis(self, t_ns: int, basis) -> None: ...
 
+    @property
+    def wants_basis(self) -> bool:
+        """Anything takes the basis updates (else the session computes none)."""
+        return True
+
     def on_build(self, build: MonitorBuild) -> None: ...
 
     def on_event(self, severity: str, text: str) -> None: ...
@@ -453,7 +458,9 @@ class MonitorSession:
             return
         self.sink.on_omega(t_ns, omega)            # viewer log at the evaluation rate
         self._evaluate(t_ns)
-        om = None if backlog else self.pipe.basis_due(t_s)
+        # the basis feeds only the outputs (the warnings come from the zone map)
+        om = (None if backlog or not getattr(self.sink, 'wants_basis', True)
+              else self.pipe.basis_due(t_s))
         if om is not None:
             self.sink.on_basis(t_ns, self.pipe.update_basis(om, t_s))
 

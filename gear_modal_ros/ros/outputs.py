@@ -200,6 +200,12 @@ class MonitorOutputs:
                     self.log('info', f'{c.label}: {level_name(c.old)} -> '
                              f'{level_name(c.new)}: {c.message}')
 
+    @property
+    def wants_basis(self) -> bool:
+        """A bag, a recording or a publisher takes the basis updates (a fleet replay with
+        its outputs off has none: no basis is computed for it)."""
+        return self.bag is not None or self.rerun is not None or self.publish is not None
+
     def on_basis(self, t_ns: int, basis) -> None:
         """Basis eigenvalues, NF and Omega of a basis update."""
         self._emit('eigenvalues', rm.eigenvalue_array(basis), t_ns)
