@@ -14,6 +14,7 @@ Ray task, the exposure to every zone stored as Parquet and queried with DuckDB.
 """
 from __future__ import annotations
 
+import html
 import math
 import os
 import signal
@@ -23,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..errors import GearModalError
-from ..io.fleet_store import ResultStore, load_fleet, write_views
+from ..io.fleet_store import ResultStore, load_fleet, table_schema, write_views
 
 __all__ = ['MAX_RETRIES', 'FleetRun', 'replay_bag', 'bag_tables', 'run_fleet', 'fleet_report']
 
@@ -72,31 +73,9 @@ def replay_bag(bag, build, outputs_dir=None) -> dict:
     return bag_tables(bag, res, holder['c'], time.perf_counter() - t0)
 
 
-def _schemas():
-    import pyarrow as pa
-    s, f, i, b = pa.string(), pa.float64(), pa.int64(), pa.bool_()
-    common = [('turbine', s), ('bag', s), ('key', s)]
-    return {
-        'bags': common + [('status', s), ('reason', s), ('problems', s), ('samples', i),
-                          ('skipped', i), ('start_ns', i), ('duration_s', f), ('wall_s', f),
-                          ('model_hash', s), ('bag_hash', s), ('settings_hash', s)],
-        'exposure': common + [('mode', i), ('zone', s), ('kind', s), ('harmonic', i),
-                              ('cause', s), ('omega_lo_rad_s', f), ('omega_hi_rad_s', f),
-                              ('monitored', b), ('time_inside_s', f), ('entries', i),
-                              ('time_warned_s', f), ('min_margin_rad_s', f),
-                              ('min_nf_inside', f)],
-        'levels': common + [('mode', i), ('level', s), ('seconds', f)],
-        'histograms': common + [('quantity', s), ('bin_lo', f), ('bin_hi', f), ('seconds', f)],
-        'changes': common + [('t_s', f), ('mode', i), ('label', s), ('old', i), ('new', i),
-                             ('message', s)],
-        'events': common + [('t_s', f), ('mode', i), ('label', s), ('event', s), ('cause', s),
-                            ('omega_rad_s', f), ('shaft_rpm', f), ('informational', b)],
-    }
-
-
 def _table(name: str, rows: list[dict]):
     import pyarrow as pa
-    schema = pa.schema(_schemas()[name])
+    schema = table_schema(name)
     return pa.table({n: [r[n] for r in rows] for n in schema.names}, schema=schema)
 
 
@@ -315,7 +294,7 @@ def _report_html(expo, bags, png: str) -> str:
     def cell(v):
         if isinstance(v, float):
             return '' if math.isnan(v) else ('inf' if math.isinf(v) else f'{v:.3g}')
-        return str(v)
+        return html.escape(str(v))
 
     def table(head, rows):
         h = ''.join(f'<th>{x}</th>' for x in head)

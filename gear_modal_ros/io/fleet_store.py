@@ -11,8 +11,8 @@ A fleet file (YAML) maps turbines to their bags and settings::
         model: models/t02.yaml          # replaces the parameters' model_file
         bags: [bags/T02/day_1, bags/T02/day_2]
 
-The store keeps one folder per replayed bag, ``bags/<key>/``, named by the bag's content hash
-and the settings hash (model file content included), written atomically (a temporary folder
+The store keeps one folder per replayed bag, ``bags/<key>/``, named by the bag's content hash,
+the settings hash (model file content included) and the turbine, written atomically (a temporary folder
 renamed when complete), so an interrupted run resumes and a bag replayed with the same
 settings is never replayed again. Its Parquet tables are the union over the bags; DuckDB views
 over them are in ``fleet.duckdb`` (:func:`write_views`).
@@ -32,7 +32,7 @@ from .bag import bag_files
 from .params import load_params_file
 
 __all__ = ['FleetError', 'FleetBag', 'load_fleet', 'bag_key', 'settings_key', 'TABLES',
-           'ResultStore', 'write_views']
+           'table_schema', 'ResultStore', 'write_views']
 
 #: the per-bag tables (one Parquet file each in a bag's folder)
 TABLES = ('bags', 'exposure', 'levels', 'histograms', 'changes', 'events')
@@ -73,10 +73,11 @@ def _expand(base: Path, pattern: str, where: str) -> list[Path]:
     p = Path(pattern).expanduser()
     p = p if p.is_absolute() else base / p
     hits = sorted(Path(h) for h in glob.glob(str(p))) if glob.has_magic(str(p)) else [p]
-    if not hits:
-        raise FleetError(f'{where}: {pattern!r} matches nothing')
     # a glob over a folder of bags may also match their metadata or other files: keep bags
-    return [h for h in hits if h.is_dir() or h.suffix == '.mcap' or not glob.has_magic(str(p))]
+    hits = [h for h in hits if h.is_dir() or h.suffix == '.mcap' or not glob.has_magic(str(p))]
+    if not hits:
+        raise FleetError(f'{where}: {pattern!r} matches no bag')
+    return hits
 
 
 def load_fleet(path) -> list[FleetBag]:
@@ -91,7 +92,7 @@ def load_fleet(path) -> list[FleetBag]:
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise FleetError(f'{path}: cannot read the fleet file ({exc})') from None
     if not isinstance(data, dict) or not isinstance(data.get('turbines'), dict):
         raise FleetError(f'{path}: expected a mapping with "turbines:" (name -> bags)')
@@ -109,16 +110,25 @@ def load_fleet(path) -> list[FleetBag]:
             raise FleetError(f'{where}: unknown keys {", ".join(sorted(bad))}')
         settings, model = _turbine_settings(base, entry, data, where)
         s_hash = settings_key(settings, model)
+        t_hash = hashlib.blake2b(str(name).encode(), digest_size=3).hexdigest()
         for pattern in _as_list(entry['bags'], f'{where}.bags'):
             for bag in _expand(base, pattern, f'{where}.bags'):
                 b_hash = bag_key(bag)
-                out.append(FleetBag(str(name), bag, settings, model, f'{b_hash}-{s_hash}',
-                                    b_hash, s_hash))
+                out.append(FleetBag(str(name), bag, settings, model,
+                                    f'{b_hash}-{s_hash}-{t_hash}', b_hash, s_hash))
+    if not out:
+        raise FleetError(f'{path}: no turbine has a bag')
     return out
 
 
+def _path_entry(v, where: str) -> str | None:
+    if v is not None and not isinstance(v, str):
+        raise FleetError(f'{where}: expected a path, got {type(v).__name__}')
+    return v
+
+
 def _turbine_settings(base: Path, entry: dict, data: dict, where: str):
-    params = entry.get('params', data.get('params'))
+    params = _path_entry(entry.get('params', data.get('params')), f'{where}.params')
     if params is None:
         raise FleetError(f'{where}: no "params" (the turbine\'s or the fleet\'s)')
     params = Path(params) if Path(params).is_absolute() else base / params
@@ -126,7 +136,7 @@ def _turbine_settings(base: Path, entry: dict, data: dict, where: str):
         settings = load_params_file(params)
     except GearModalError as exc:
         raise FleetError(f'{where}: {exc}') from None
-    model = entry.get('model', data.get('model'))
+    model = _path_entry(entry.get('model', data.get('model')), f'{where}.model')
     if model is not None:
         model = Path(model) if Path(model).is_absolute() else base / model
         if not model.is_file():
@@ -170,6 +180,34 @@ def settings_key(settings, model_file: str = '') -> str:
     if model_file:
         h.update(Path(model_file).read_bytes())
     return h.hexdigest()
+
+
+def table_schema(name: str):
+    """The pyarrow schema of one of :data:`TABLES`."""
+    return _schemas()[name]
+
+
+def _schemas():
+    import pyarrow as pa
+    s, f, i, b = pa.string(), pa.float64(), pa.int64(), pa.bool_()
+    common = [('turbine', s), ('bag', s), ('key', s)]
+    return {name: pa.schema(cols) for name, cols in {
+        'bags': common + [('status', s), ('reason', s), ('problems', s), ('samples', i),
+                          ('skipped', i), ('start_ns', i), ('duration_s', f), ('wall_s', f),
+                          ('model_hash', s), ('bag_hash', s), ('settings_hash', s)],
+        'exposure': common + [('mode', i), ('zone', s), ('kind', s), ('harmonic', i),
+                              ('cause', s), ('omega_lo_rad_s', f), ('omega_hi_rad_s', f),
+                              ('monitored', b), ('time_inside_s', f), ('entries', i),
+                              ('time_warned_s', f), ('min_margin_rad_s', f),
+                              ('min_nf_inside', f)],
+        'levels': common + [('mode', i), ('level', s), ('seconds', f)],
+        'histograms': common + [('quantity', s), ('bin_lo', f), ('bin_hi', f), ('seconds', f)],
+        'changes': common + [('t_s', f), ('mode', i), ('label', s), ('old', i), ('new', i),
+                             ('message', s)],
+        'events': common + [('t_s', f), ('mode', i), ('label', s), ('event', s), ('cause', s),
+                            ('omega_rad_s', f), ('shaft_rpm', f), ('informational', b)],
+    }.items()}
+
 
 
 class ResultStore:
@@ -226,18 +264,28 @@ def write_views(root, keys: list[str]) -> Path:
     con = duckdb.connect(str(tmp))
     try:
         for name in TABLES:
-            files = [str((root / 'bags' / k / f'{name}.parquet').resolve()) for k in keys]
-            src = f"read_parquet({files!r}, union_by_name = true)" if files else None
-            if src is None:
-                con.execute(f'CREATE VIEW {name} AS SELECT NULL AS turbine WHERE false')
-            else:
-                con.execute(f'CREATE VIEW {name} AS SELECT * FROM {src}')
+            files = [_empty_table(root, name)] + [
+                (root / 'bags' / k / f'{name}.parquet').resolve() for k in keys]
+            listing = ', '.join("'" + str(f).replace("'", "''") + "'" for f in files)
+            con.execute(f'CREATE VIEW {name} AS SELECT * FROM read_parquet([{listing}], '
+                        'union_by_name = true)')
         con.execute(_ZONE_EXPOSURE)
         con.execute(_TURBINE_LEVELS)
     finally:
         con.close()
     os.replace(tmp, db)
     return db
+
+
+def _empty_table(root: Path, name: str) -> Path:
+    """A Parquet file with the table's columns and no rows: the views have their columns
+    even for a fleet without results."""
+    import pyarrow.parquet as pq
+    path = (root / 'schema' / f'{name}.parquet').resolve()
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(table_schema(name).empty_table(), path)
+    return path
 
 
 _ZONE_EXPOSURE = """

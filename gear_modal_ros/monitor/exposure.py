@@ -103,10 +103,17 @@ class ExposureCollector:
             dt = step.t_s - prev.t_s
             if 0.0 < dt <= self.max_gap_s:
                 self._add_interval(prev, dt)
+        # inside: from the states themselves (a swapped map or a STALE step has no 'left'
+        # events); an entry is a zone inside now and not at the step before, whatever the map
+        inside = set()
         for st in step.states:
-            for what, z in st.zone_events:
-                self._zone(z, self._segments[-1]).entries += what == 'entered'
-                (self._inside.add if what == 'entered' else self._inside.discard)(zone_key(z))
+            for i in st.inside:
+                z = st.zone_map.zones[i]
+                self._zone(z, self._segments[-1])
+                inside.add(zone_key(z))
+        for key in inside - self._inside:
+            self.zones[key].entries += 1
+        self._inside = inside
         tr = next((st.trend for st in step.states if st.trend is not None), None)
         if tr is not None:
             self._segments[-1].omega.append(tr.omega_rad_s)
@@ -147,7 +154,7 @@ class ExposureCollector:
             if st.trend is not None and st is prev.states[0]:
                 b = int(max(st.trend.omega_rad_s, 0.0) // OMEGA_BIN_RAD_S)
                 self.omega_hist[b] = self.omega_hist.get(b, 0.0) + dt
-        for key in self._inside:
+        for key in self._inside:                # the previous step's, still
             self.zones[key].time_inside_s += dt
 
     # ---- output

@@ -163,6 +163,8 @@ class ModeState:
     event, event_zone : str
     zone_events : list of (str, Zone)
     stale_text : str
+    inside : tuple of int
+        The zones (indices in the map) Omega is inside.
     """
 
     mode: int
@@ -177,6 +179,7 @@ class ModeState:
     event_zone: str = ''
     zone_events: list = field(default_factory=list)
     stale_text: str = ''
+    inside: tuple = ()
 
     @property
     def time_to_entry_s(self) -> float:
@@ -403,7 +406,7 @@ class ResonancePredictor:
         if tr.samples < self.trend.min_samples:   # too few samples to reject a glitch
             raw = min(raw, Level.WARN)
         level = self._filtered(mode, raw, t_now)
-        st = ModeState(mode, level, raw, t_now, tr, zm, best, info)
+        st = ModeState(mode, level, raw, t_now, tr, zm, best, info, inside=tuple(inside_now))
         st.event, st.event_zone, st.zone_events = self._zone_event(mode, inside_now, st)
         return st
 

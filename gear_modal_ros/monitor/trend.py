@@ -102,7 +102,7 @@ class SpeedTrend:
         self.window_s = float(window_s)
         self.max_samples = int(max_samples)
         self.min_samples = int(min_samples)
-        self.pairs = pairs
+        self._pairs = pairs
         # the window is _tb[_s:_e] (times, increasing) and _wb[_s:_e]: views, no copies
         cap = 4 * self.max_samples + 8
         self._tb, self._wb = np.empty(cap), np.empty(cap)
@@ -114,6 +114,19 @@ class SpeedTrend:
 
     def __len__(self):
         return self._e - self._s
+
+    @property
+    def pairs(self) -> str:
+        """The estimator; a change drops the other's slopes (rebuilt at the next estimate)."""
+        return self._pairs
+
+    @pairs.setter
+    def pairs(self, value: str):
+        if value not in TREND_PAIRS:
+            raise SettingsError(f'trend pairs = {value!r}: expected one of '
+                                f'{", ".join(TREND_PAIRS)}')
+        if value != self._pairs:
+            self._pairs, self._lag, self._all = value, 0, None
 
     def clear(self):
         self._s = self._e = 0

@@ -157,6 +157,12 @@ def test_fleet_results_in_duckdb(fleet):
     combo = [r for r in rows if r[1].startswith('m3 ') and r[3] > 0]
     assert combo and all(r[2] > 0 and r[5] < 0 and r[6] == 2 for r in combo)
     assert all(r[4] >= 0 for r in rows)
+    # entries agree with the zone events (no rebuilds here), bag by bag and zone by zone
+    mismatch = con.execute(
+        "SELECT x.bag, x.zone, x.entries, count(e.t_s) FROM exposure x LEFT JOIN events e "
+        "ON e.key = x.key AND e.mode = x.mode AND e.cause = x.cause AND e.event = 'entered' "
+        "GROUP BY x.bag, x.zone, x.entries HAVING x.entries != count(e.t_s)").fetchall()
+    assert not mismatch, mismatch
     failed = con.execute("SELECT turbine, reason FROM bags WHERE status = 'failed'").fetchall()
     assert len(failed) == 1 and failed[0][0] == 'T03' and 'MCAP' in failed[0][1]
     levels = con.execute('SELECT sum(seconds) FROM levels WHERE mode = 3 AND '

@@ -159,3 +159,20 @@ def test_bad_prediction_settings():
                         prediction=PredictionSettings(nf_error=0.6))
     with pytest.raises(SettingsError, match='horizon_s'):
         PredictionSettings(horizon_s=-1)
+
+
+def test_trend_estimator_switch_rebuilds_its_slopes():
+    """disjoint -> all -> disjoint on a steady window (quantised speeds): every estimate equals
+    one made from scratch on the same window."""
+    import copy
+    rng = np.random.default_rng(7)
+    tr = SpeedTrend(5.0, pairs='disjoint')
+    for k in range(600):
+        tr.add(0.05 * k, round(500.0 + 0.5 * k * 0.05 + rng.normal(0.0, 0.4)))
+        if k in (200, 400):
+            tr.pairs = 'all' if tr.pairs == 'disjoint' else 'disjoint'
+        fresh = copy.deepcopy(tr)
+        fresh._lag, fresh._all = 0, None
+        assert tr.estimate() == fresh.estimate(), k
+    with pytest.raises(SettingsError, match='trend pairs'):
+        tr.pairs = 'some'
