@@ -83,7 +83,13 @@ def test_reverse_and_jumps_match_dense(paper_reduction):
                              np.arange(1000.0, 1010.0, 0.5)])
     stats, lam_err, nf_err = compare(paper_reduction, 8, omegas, 1)
     assert lam_err < 1e-8 and nf_err < 1e-6
-    assert stats['dense'] >= 10                # each jump re-anchored densely
+    # a jump beyond MAX_SUBSTEPS incremental steps re-anchors densely; a smaller one is taken
+    # in incremental sub-steps (and still matches the dense answers, above)
+    T = ContinuationTracker
+    far = sum(abs(b - a) > T.MAX_SUBSTEPS * max(T.STEP_FRAC * min(a, b), T.STEP_MIN_RAD_S)
+              for a, b in zip(omegas[:-1], omegas[1:]))
+    assert far >= 5 and stats['dense'] >= far
+    assert stats['dense'] < far + 5            # the rest incremental
 
 
 def test_three_mesh_chain_special_steps_match_dense():
