@@ -18,7 +18,7 @@ from ..errors import GearModalError, SettingsError
 from ..io.progress import bar
 from ..io.resources import config_path, default_model_path
 from ..model.loader import load_model
-from ..units import TWO_PI, rpm_per_mesh_rad_s
+from ..units import RPM_PER_RAD_S, TWO_PI, rpm_per_mesh_rad_s
 
 
 def parse_omega_range(text: str) -> np.ndarray:
@@ -155,6 +155,9 @@ def _add_zones(sub):
     p.add_argument('--k-forced', type=int, default=None, help='forced mesh orders 1..k_forced [3]')
     p.add_argument('--forced-band', type=float, default=None,
                    help='relative band |k Omega - w| <= band w of a forced coincidence [0.02]')
+    p.add_argument('--stage', default=None, metavar='NAME',
+                   help='a drivetrain model\'s stage: its meshes periodic at its own mesh '
+                        'frequency, the other stages at their mean stiffness')
     p.add_argument('--json', action='store_true', help='print the map as JSON instead')
     p.add_argument('--cache-dir', type=Path, default=None,
                    help='zone-map cache (default: $XDG_CACHE_HOME/gear_modal_ros)')
@@ -383,6 +386,8 @@ def cmd_zones(args) -> int:
 
     from ..io.zone_cache import zone_map_for
     model = _load(args.model)
+    if args.stage is not None:
+        model = model.stage_model(args.stage)
     settings = _zone_settings(args)
     zmap, cached = zone_map_for(model, settings, args.cache_dir, progress=not args.no_progress,
                                 use_cache=not args.no_cache)
@@ -402,6 +407,11 @@ def _print_zone_table(model, settings, zmap, cached: bool):
           f'model hash {model.hash}' + (' (from cache)' if cached else ''))
     print(f'shaft rpm = Omega / {teeth}' + (' teeth' if model.meshes[0].wheel else '')
           + f'; {len(zmap.zones)} zones')
+    if model.input_speed is not None:                 # a drivetrain's stage: its input too
+        dof = model.input_speed[0]
+        ratio = model.stage_ratio(model.stages[0], dof)
+        print(f'stage {model.stages[0]}: Omega = {ratio:.3f} x the {model.dof_names[dof]} '
+              f'speed; {model.dof_names[dof]} rpm = Omega / {ratio / RPM_PER_RAD_S:.4f}')
     head = (f'{"kind":12s} {"mode":>15s} {"k":>3s} {"Omega lo..hi [rad/s]":>22s} '
             f'{"shaft rpm":>17s} {"worst":>8s} {"NF min":>7s} {"growth":>7s} {"margin":>6s}'
             '  cause')

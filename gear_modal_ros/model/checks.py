@@ -138,7 +138,8 @@ def _check_resolvable(model, source: str, coupling_where: list, dof_where: list)
         lost = f'its omega^2 spread over more than {MAX_EIGEN_SPREAD:g}'
     else:
         try:
-            found = model.system().elastic().n_rigid
+            # the rigid modes are those of the mean stiffness: any stage's model has them
+            found = model.stage_model(model.stages[0]).system().elastic().n_rigid
         except SystemMatrixError as exc:
             fail(f'{source}: dofs', str(exc))
         if found > n_rigid:

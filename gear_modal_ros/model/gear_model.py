@@ -22,7 +22,7 @@ import numpy as np
 
 from ..core.system import PeriodicSystem
 from ..errors import ModelError
-from ..gears.stiffness import LoadDependentStiffness, MeshStiffness
+from ..gears.stiffness import FourierStiffness, LoadDependentStiffness, MeshStiffness
 from ..units import TWO_PI
 
 if TYPE_CHECKING:
@@ -77,6 +77,12 @@ class Mesh:
     teeth : int, default 1
         With ``coupling``: the mesh frequency Omega per unit speed of the measured shaft (the
         two-gear form takes the wheel's teeth).
+    stage : str, default ''
+        The gear stage the mesh belongs to: the meshes of a stage share its mesh frequency;
+        a drivetrain has several stages (:meth:`GearModel.stage_model`).
+    speed_dof : int or None, default None
+        With ``coupling``: the DOF whose speed times ``teeth`` is Omega (a planetary stage's
+        carrier, the ring fixed), for the drivetrain's kinematics.
     """
 
     name: str
@@ -88,6 +94,8 @@ class Mesh:
     face_width_m: float | None = None
     coupling: tuple | None = None
     teeth: int = 1
+    stage: str = ''
+    speed_dof: int | None = None
 
     @property
     def mesh_teeth(self) -> int:
@@ -197,6 +205,8 @@ class GearModel:
     source: str = '<memory>'
     hash: str = ''
     _damping_matrix: np.ndarray | None = field(default=None, repr=False)
+    #: the drivetrain's input shaft: (DOF index, nominal speed rad/s, (min, max) rad/s) or None
+    input_speed: tuple | None = None
 
     @property
     def ndof(self) -> int:
@@ -252,7 +262,19 @@ class GearModel:
         return np.unique(np.concatenate(j)) if j else np.empty(0)
 
     def system(self) -> PeriodicSystem:
-        """The periodic system M q'' + C q' + K(theta) q = load of this model."""
+        """The periodic system M q'' + C q' + K(theta) q = load of this model.
+
+        Raises
+        ------
+        ModelError
+            The model has several stages (their meshes do not share one mesh period):
+            analyse one at a time, :meth:`stage_model`.
+        """
+        if len(self.stages) > 1:
+            raise ModelError(f'{self.source}: a drivetrain of stages '
+                             f'{", ".join(self.stages)} with their own mesh frequencies: '
+                             'analyse one stage at a time (stage_model; gear-modal zones '
+                             '--stage NAME)')
         return PeriodicSystem(
             mass=self.mass_matrix(), damping=self.damping_matrix(),
             harmonics=self.stiffness_harmonics, stiffness_at=self.stiffness_at,
@@ -267,6 +289,82 @@ class GearModel:
     def mesh_teeth(self) -> int:
         """Omega over the measured shaft's speed (the first mesh's wheel teeth)."""
         return self.meshes[0].mesh_teeth
+
+    @property
+    def stages(self) -> list[str]:
+        """The gear stages of the meshes, in file order ([''] for a one-stage model)."""
+        return list(dict.fromkeys(m.stage for m in self.meshes))
+
+    def stage_model(self, stage: str) -> 'GearModel':
+        """The per-stage analysis of a drivetrain: the meshes of ``stage`` periodic at its
+        own mesh frequency, every other stage's meshes at their mean stiffness. Exact when
+        only this stage varies; a model of one stage is its own stage model.
+
+        Raises
+        ------
+        ModelError
+            No such stage.
+        """
+        if stage not in self.stages:
+            raise ModelError(f'{self.source}: no stage {stage!r}; stages: '
+                             + ', '.join(repr(x) for x in self.stages))
+        if len(self.stages) == 1:
+            return self
+        mine = [m for m in self.meshes if m.stage == stage]
+        # the other stages' meshes: constant springs at their mean, in this stage's model
+        rest = [replace(m, stage=stage, stiffness=FourierStiffness(
+                    float(m.stiffness.fourier(0)[0].real), np.zeros(0, complex)))
+                for m in self.meshes if m.stage != stage]
+        nominal = op = None
+        if self.input_speed is not None:            # the stage's Omega from the input's
+            dof, w0, (lo, hi) = self.input_speed
+            r = self.stage_ratio(stage, dof)
+            nominal, op = r * w0, (r * lo, r * hi)
+        out = replace(self, name=f'{self.name}: {stage}', meshes=mine + rest,
+                      nominal_mesh_frequency_rad_s=nominal, operating_range_rad_s=op)
+        out.hash = model_hash(out)
+        return out
+
+    def rigid_speeds(self) -> np.ndarray:
+        """The rigid-body motion's speed of every DOF (the kinematics: no mesh deflects, no
+        shaft twists), scaled to a largest |speed| of 1, shape (N,).
+
+        Raises
+        ------
+        ModelError
+            The shafts and meshes do not allow exactly one rigid-body motion.
+        """
+        from scipy.linalg import null_space
+        rows = [m.direction(self.ndof) for m in self.meshes]
+        for sh in self.shafts:
+            g = np.zeros(self.ndof)
+            g[sh.dofs[0]] = 1.0
+            if len(sh.dofs) == 2:
+                g[sh.dofs[1]] = -1.0
+            rows.append(g)
+        ns = null_space(np.array(rows)) if rows else np.eye(self.ndof)
+        if ns.shape[1] != 1:
+            raise ModelError(f'{self.source}: {ns.shape[1]} rigid-body motions (shafts and '
+                             'meshes must leave exactly one for the stage kinematics)')
+        v = ns[:, 0]
+        return v / v[np.argmax(np.abs(v))]
+
+    def stage_ratio(self, stage: str, dof: int) -> float:
+        """The stage's mesh frequency per unit speed of DOF ``dof`` (from
+        :meth:`rigid_speeds`): teeth x the reference gear's speed (the stage's first mesh's
+        wheel, or its ``speed_dof``)."""
+        m = next((m for m in self.meshes if m.stage == stage), None)
+        if m is None:
+            raise ModelError(f'{self.source}: no stage {stage!r}')
+        ref = m.wheel.dof if m.wheel is not None else m.speed_dof
+        if ref is None:
+            raise ModelError(f'{self.source}: stage {stage!r}: mesh {m.name!r} gives no '
+                             'speed_dof (the DOF whose speed times teeth is Omega)')
+        v = self.rigid_speeds()
+        if abs(v[dof]) < 1e-12:
+            raise ModelError(f'{self.source}: {self.dof_names[dof]} does not turn in the '
+                             'rigid-body motion')
+        return float(m.mesh_teeth * abs(v[ref] / v[dof]))
 
     @property
     def load_dependent(self) -> bool:
@@ -329,4 +427,6 @@ def _mesh_key(m: Mesh) -> tuple:
                 m.pinion.teeth, m.pinion.base_radius_m)
     else:
         head = ('coupling', [list(c) for c in m.coupling], m.teeth)
-    return head + (m.phase_rad, [[c.real, c.imag] for c in m.stiffness.fourier(64)])
+    # a stage name only where there is one: one-stage models keep their hashes (zone caches)
+    stage = (m.stage,) if m.stage else ()
+    return head + stage + (m.phase_rad, [[c.real, c.imag] for c in m.stiffness.fourier(64)])

@@ -139,6 +139,7 @@ def _build(top: _Map, base_dir: Path) -> GearModel:
     nominal = top.number('nominal_mesh_frequency_rad_s', default=None, positive=True,
                          maximum=MAX_MESH_FREQUENCY_RAD_S)
     op = _read_operating_range(top)
+    speed_in = _read_input(top, names)
     top.done()
     mesh_where = [f'{src}: meshes[{i}]' for i in range(len(meshes))]
     first = list(range(len(names)))
@@ -147,12 +148,39 @@ def _build(top: _Map, base_dir: Path) -> GearModel:
             names, inertia, shafts, shaft_where, meshes, mesh_where, load, cmat, links)
     model = GearModel(name, names, np.array(inertia, dtype=float), shafts, meshes, dkind,
                       dparams, np.asarray(load, dtype=float), nominal, op, src, '', cmat)
+    model.input_speed = _input_on_merged(speed_in, names, src)
     _check_connected(model, src)
     check_model(model, src, [f'{w}.stiffness_N_m_per_rad' for w in shaft_where]
                 + [f'{w}.stiffness' for w in mesh_where],
                 [f'{src}: dofs[{i}].inertia_kg_m2' for i in first])
     model.hash = model_hash(model)
     return model
+
+
+def _read_input(top: _Map, names: list):
+    """``input: {dof, nominal_rad_s, range_rad_s: [min, max]}``: the drivetrain's input
+    shaft, whose speed drives every stage (None if not given)."""
+    im = top.sub('input', default=None)
+    if im is None:
+        return None
+    dof = names[_dof_index(im, 'dof', names)]
+    nominal = im.number('nominal_rad_s', positive=True, maximum=1e4)
+    rng = im.raw('range_rad_s')
+    if not (isinstance(rng, list) and len(rng) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)
+            and 0 < rng[0] < rng[1] <= 1e4):
+        _fail(im.loc('range_rad_s'), f'= {show(rng)}: expected [min, max] rad/s, 0 < min < max')
+    im.done()
+    return dof, nominal, (float(rng[0]), float(rng[1]))
+
+
+def _input_on_merged(speed_in, names: list, src: str):
+    """The input shaft as (DOF index, nominal, range) on the merged DOFs."""
+    if speed_in is None:
+        return None
+    if speed_in[0] not in names:
+        _fail(f'{src}: input.dof', f'= {speed_in[0]}: locked to another DOF by a rigid shaft')
+    return (names.index(speed_in[0]),) + speed_in[1:]
 
 
 # --------------------------------------------------------------------------------------------
@@ -491,7 +519,8 @@ def _read_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
     fw_m = _read_face_width_m(mm, gear)
     stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, gear)
     mesh = Mesh(mm.string('name', default=f'mesh {i + 1}'), gears[0], gears[1], stiff,
-                mm.number('phase_rad', default=0.0), report, fw_m)
+                mm.number('phase_rad', default=0.0), report, fw_m,
+                stage=mm.string('stage', default=''))
     mm.done()
     return mesh
 
@@ -520,9 +549,11 @@ def _read_coupling_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
         _check_coupling_radii(mm, gear, [g for _, g in coupling])
     fw_m = _read_face_width_m(mm, gear)
     stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, gear)
+    speed_dof = (_dof_index(mm, 'speed_dof', names) if mm.has('speed_dof') else None)
     mesh = Mesh(mm.string('name', default=f'mesh {i + 1}'), None, None, stiff,
                 mm.number('phase_rad', default=0.0), report, fw_m, coupling=tuple(coupling),
-                teeth=mm.integer('teeth', default=1, minimum=1, maximum=MAX_TEETH))
+                teeth=mm.integer('teeth', default=1, minimum=1, maximum=MAX_TEETH),
+                stage=mm.string('stage', default=''), speed_dof=speed_dof)
     mm.done()
     return mesh
 

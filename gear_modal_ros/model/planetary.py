@@ -128,6 +128,12 @@ def expand_planetary(top: FieldMap) -> dict:
     gs, gr = mesh_phases(zs, zr, psi, g_rs)
     meshes = _stage_meshes(pm, name, stage_couplings(rbs, rbp, rbr, n_pl, fixed),
                            np.concatenate([gs, gr]), zr)
+    stage = pm.string('stage', default='')
+    for m in meshes:
+        if stage:
+            m['stage'] = stage
+        if fixed:                       # Omega = z_r x the carrier's speed (ring fixed)
+            m['speed_dof'] = f'{name}.carrier'
     for m in (sun, planet, ring, carrier, pm):
         m.done()
     data = dict(top.data)

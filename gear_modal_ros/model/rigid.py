@@ -105,7 +105,9 @@ def _merged_mesh(mesh, new: np.ndarray, m: int, where: str, fail):
         g = mesh.direction(len(new)) @ _group_matrix(new, m)
         if not np.any(g):
             fail(where, 'the coupling vanishes on DOFs that rigid shafts lock together')
-        return replace(mesh, coupling=tuple((int(j), float(g[j])) for j in np.nonzero(g)[0]))
+        sd = None if mesh.speed_dof is None else int(new[mesh.speed_dof])
+        return replace(mesh, coupling=tuple((int(j), float(g[j])) for j in np.nonzero(g)[0]),
+                       speed_dof=sd)
     w, p = int(new[mesh.wheel.dof]), int(new[mesh.pinion.dof])
     if w == p:
         fail(where, 'wheel and pinion sit on DOFs that rigid shafts lock together')

@@ -56,7 +56,9 @@ def test_zones_json_is_strict(tmp_path):
 
 def test_sigterm_finishes_a_replay(tmp_path, demo_cache_home):
     env = dict(os.environ, XDG_CACHE_HOME=str(demo_cache_home))
-    assert run('make-demo-bag', '--out', str(tmp_path / 'bag'), env=env).returncode == 0
+    # 100 Hz: a replay of several seconds (the 20 Hz demo bag may be done before the signal)
+    assert run('make-demo-bag', '--out', str(tmp_path / 'bag'), '--rate', '100',
+               env=env).returncode == 0
     proc = subprocess.Popen([sys.executable, '-m', 'gear_modal_ros', 'replay',
                              str(tmp_path / 'bag'), '--params', str(ROOT / 'config' /
                                                                     'monitor.yaml'),
