@@ -190,6 +190,9 @@ class GearModel:
         Content hash of the dynamics (:func:`model_hash`, 16 hex digits); the loader sets it.
     _damping_matrix : ndarray or None, shape (N, N), N m s/rad, default None
         The explicit damping matrix when ``damping_kind`` is 'matrix' (None otherwise).
+    input_speed : tuple or None, default None
+        A drivetrain's input shaft: (DOF index, nominal speed [rad/s], (min, max) [rad/s]);
+        its speed drives every stage (:meth:`stage_model`, :meth:`stage_ratio`).
     """
 
     name: str
