@@ -99,8 +99,7 @@ def bag_tables(bag, res, collector, wall_s: float, reason: str = '') -> dict:
                                 for q, lo, hi, sec in collector.histograms()]
         tables['changes'] = [dict(who, t_s=c.t_s, mode=c.mode, label=c.label, old=int(c.old),
                                   new=int(c.new), message=c.message) for c in res.changes]
-        tables['events'] = [dict(who, **{k: v for k, v in asdict(e).items()})
-                            for e in res.events]
+        tables['events'] = [dict(who, **asdict(e)) for e in res.events]
     return {'tables': {k: _table(k, v) for k, v in tables.items()}, 'summary': row}
 
 
@@ -189,8 +188,7 @@ def _result(ray, ref, bag) -> dict:
     """The task's result; a task lost for good (its worker died every time) is a failure."""
     try:
         return ray.get(ref)
-    except (ray.exceptions.RayTaskError, ray.exceptions.WorkerCrashedError,
-            ray.exceptions.RayError) as exc:
+    except ray.exceptions.RayError as exc:       # task errors, workers lost every time
         why = str(exc).strip().splitlines()[0][:300]
         return bag_tables(bag, None, None, 0.0, f'{type(exc).__name__}: {why}')
 

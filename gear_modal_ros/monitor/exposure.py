@@ -52,7 +52,6 @@ class _Segment:
     """The evaluations made on one zone map: their Omega (for margins and NF at the end)."""
 
     zone_map: object
-    monitored: list
     omega: list = field(default_factory=list)
 
 
@@ -109,7 +108,7 @@ class ExposureCollector:
         for st in step.states:
             for i in st.inside:
                 z = st.zone_map.zones[i]
-                self._zone(z, self._segments[-1])
+                self._zone(z)
                 inside.add(zone_key(z))
         for key in inside - self._inside:
             self.zones[key].entries += 1
@@ -128,20 +127,17 @@ class ExposureCollector:
         self._torque = (t_s, float(torque_N_m))
 
     def _new_segment(self, zm):
-        mon = [self.pred.monitored_zone(z) for z in zm.zones]
-        self._segments.append(_Segment(zm, mon))
-        for z, m in zip(zm.zones, mon):
-            self._zone(z, self._segments[-1], m)
+        self._segments.append(_Segment(zm))
+        for z in zm.zones:
+            self._zone(z)
 
-    def _zone(self, z, seg: _Segment, monitored: bool | None = None) -> ZoneExposure:
+    def _zone(self, z) -> ZoneExposure:
         key = zone_key(z)
         e = self.zones.get(key)
         if e is None:
-            if monitored is None:
-                monitored = self.pred.monitored_zone(z)
             e = self.zones[key] = ZoneExposure(
                 z.mode, f'm{z.mode} {z.kind} k{z.harmonic:+d}', z.kind, z.harmonic, z.cause,
-                z.omega_lo_rad_s, z.omega_hi_rad_s, bool(monitored))
+                z.omega_lo_rad_s, z.omega_hi_rad_s, bool(self.pred.monitored_zone(z)))
         return e
 
     def _add_interval(self, prev, dt: float):
@@ -151,9 +147,10 @@ class ExposureCollector:
             self.level_s[key] = self.level_s.get(key, 0.0) + dt
             if Level.WARN <= st.level < Level.STALE and st.best is not None:
                 self.zones[zone_key(st.best[1])].time_warned_s += dt
-            if st.trend is not None and st is prev.states[0]:
-                b = int(max(st.trend.omega_rad_s, 0.0) // OMEGA_BIN_RAD_S)
-                self.omega_hist[b] = self.omega_hist.get(b, 0.0) + dt
+        tr = prev.states[0].trend if prev.states else None      # one Omega for all modes
+        if tr is not None:
+            b = int(max(tr.omega_rad_s, 0.0) // OMEGA_BIN_RAD_S)
+            self.omega_hist[b] = self.omega_hist.get(b, 0.0) + dt
         for key in self._inside:                # the previous step's, still
             self.zones[key].time_inside_s += dt
 

@@ -181,10 +181,6 @@ class ModeState:
     stale_text: str = ''
     inside: tuple = ()
 
-    @property
-    def time_to_entry_s(self) -> float:
-        return math.inf if self.best is None else self.best[3]
-
 
 class ResonancePredictor:
     """Turns timestamped mesh-frequency samples into graded per-mode states.

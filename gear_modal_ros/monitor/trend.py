@@ -76,7 +76,7 @@ class Trend:
 
 
 class SpeedTrend:
-    """Sliding-window robust trend estimator (Theil's disjoint pairs, or Theil-Sen).
+    """Sliding-window robust trend estimator (Theil-Sen, or Theil's disjoint pairs).
 
     Parameters
     ----------
@@ -86,7 +86,7 @@ class SpeedTrend:
         Bound on the points kept (the oldest go first).
     min_samples : int
         Below this many points no rate is given.
-    pairs : {'disjoint', 'all'}
+    pairs : {'all', 'disjoint'}
         The estimator (module docstring).
     """
 
@@ -96,13 +96,9 @@ class SpeedTrend:
             raise SettingsError(f'window_s = {window_s}: must be positive')
         if max_samples < 3 or min_samples < 3 or min_samples > max_samples:
             raise SettingsError('need 3 <= min_samples <= max_samples')
-        if pairs not in TREND_PAIRS:
-            raise SettingsError(f'trend pairs = {pairs!r}: expected one of '
-                                f'{", ".join(TREND_PAIRS)}')
         self.window_s = float(window_s)
         self.max_samples = int(max_samples)
         self.min_samples = int(min_samples)
-        self._pairs = pairs
         # the window is _tb[_s:_e] (times, increasing) and _wb[_s:_e]: views, no copies
         cap = 4 * self.max_samples + 8
         self._tb, self._wb = np.empty(cap), np.empty(cap)
@@ -111,6 +107,8 @@ class SpeedTrend:
         self._slopes: list = []       # sorted slopes of the pairs (i, i + L)
         self._all: np.ndarray | None = None   # sorted slopes of all pairs (None: rebuild)
         self._all_at = (0, 0)         # the buffer range [s, e) whose pairs _all holds
+        self._pairs = 'all'
+        self.pairs = pairs            # checked there
 
     def __len__(self):
         return self._e - self._s
