@@ -28,13 +28,19 @@ test: $(STAMP)
 	$(PY) -m pytest
 
 demo: $(STAMP)
-	rm -rf $(OUT)/demo_bag $(OUT)/replay
+	rm -rf $(OUT)/demo_bag $(OUT)/replay $(OUT)/drivetrain_bag $(OUT)/drivetrain_replay
 	$(VENV)/bin/gear-modal make-demo-bag --out $(OUT)/demo_bag
 	$(VENV)/bin/gear-modal replay $(OUT)/demo_bag --params config/monitor.yaml --out $(OUT)/replay
+	@echo
+	@echo "== the GRC 750 kW drivetrain: three stages, one rotor-speed topic =="
+	$(VENV)/bin/gear-modal make-demo-bag --drivetrain --out $(OUT)/drivetrain_bag
+	$(VENV)/bin/gear-modal replay $(OUT)/drivetrain_bag --params config/grc750_monitor.yaml \
+	    --out $(OUT)/drivetrain_replay
 	@echo
 	@echo "demo bag:  $(OUT)/demo_bag (rosbag2 MCAP)"
 	@echo "outputs:   $$(ls -d $(OUT)/replay/replay_*)/bag (MCAP), $$(ls $(OUT)/replay/replay_*/*.rrd)"
 	@echo "viewer:    $(VENV)/bin/rerun $$(ls $(OUT)/replay/replay_*/*.rrd)"
+	@echo "drivetrain: $(OUT)/drivetrain_bag; viewer: $(VENV)/bin/rerun $$(ls $(OUT)/drivetrain_replay/replay_*/*.rrd)"
 
 # a synthetic fleet of three turbines (one damaged bag) on a local 2-worker Ray; exit 1 is
 # the damaged bag being reported, as it should be

@@ -13,7 +13,10 @@
 5. node during background rebuilds: two settings changes that need a new zone map at 20 Hz
    input; the rebuild time, the largest gap of /diagnostics and of the recorded input;
 6. replay throughput of a 10 min, 100 Hz bag, both trend estimators (``fleet_bench.py``);
-7. fleet throughput on a local Ray with 1 and 2 workers (``fleet_bench.py``).
+7. fleet throughput on a local Ray with 1 and 2 workers (``fleet_bench.py``);
+8. the GRC 750 kW drivetrain (three stages, per-stage analysis): the cold zone-map build,
+   the per-stage update dense vs incremental at rated speed, and the node end-to-end at
+   100 Hz rotor-speed input (latency median and p99).
 
 Timings are wall-clock minima/medians on this machine; tests never assert them.
 """
@@ -283,6 +286,51 @@ def node_rebuild():
           f'{np.diff(speed).max():.3f} s')
 
 
+def drivetrain(seconds: float):
+    """Section 8: the GRC drivetrain's zone map, per-stage updates and node latency."""
+    from gear_modal_ros.core.basis import solve_basis
+    from gear_modal_ros.io.zone_cache import zone_map_for
+    from gear_modal_ros.monitor.settings import ZoneSettings
+    model = load_model(ROOT / 'config' / 'grc750_drivetrain.yaml')
+    print('\n8. GRC 750 kW drivetrain, per-stage analysis (n = 10, Omega = planetary mesh '
+          'frequency)')
+    with tempfile.TemporaryDirectory() as cache:
+        t = time.perf_counter()
+        zm, _ = zone_map_for(model, ZoneSettings(harmonics=10), cache)
+        print(f'   zone map, cold (3 stages, 2 processes): {time.perf_counter() - t:.1f} s, '
+              f'{len(zm.zones)} zones')
+    om = model.nominal_mesh_frequency_rad_s
+    tot_d = tot_i = 0.0
+    for st, c in model.stage_scales().items():
+        red = model.stage_model(st).system().elastic()
+        t_dense, _ = timed(lambda: solve_basis(red, 10, om * c), 3)
+        t_inc, inc, steps, _, lus = incremental_step_time(red, 10, om * c, steps=30,
+                                                          dw=0.05 * c)
+        tot_d, tot_i = tot_d + t_dense, tot_i + t_inc
+        print(f'   {st:13s} Omega_s = {om * c:7.1f} rad/s  size {2 * red.n_elastic * 21:5d}  dense '
+              f'{t_dense * 1e3:7.1f} ms  incremental {t_inc * 1e3:6.2f} ms  '
+              f'{t_dense / t_inc:5.1f}x  ({inc}/{steps} incremental)')
+    print(f'   one drivetrain update (all stages): dense {tot_d * 1e3:.1f} ms, incremental '
+          f'{tot_i * 1e3:.1f} ms ({tot_d / tot_i:.1f}x)')
+    live = LiveNode({'model_file': 'grc750_drivetrain.yaml', 'speed_ratios': [1.0],
+                     'zone_step_rad_s': 2.0, 'monitored_min_rad_s': 49.5,
+                     'monitored_max_rad_s': 257.4, 'max_mesh_frequency_rad_s': 400.0,
+                     'max_accel_rad_s2': 100.0, 'omega_deadband_rad_s': 0.5,
+                     'diagnostics_period_s': 0.01})
+    try:
+        live.diags.clear()
+        sent = live.publish_for(seconds, 100.0, lambda t: 2.0 + 0.3 * np.sin(0.1 * t)
+                                + 0.01 * np.sin(7 * t))
+        time.sleep(1.0)
+        a = np.array([(now - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+                      * 1e-6 for now, m in live.diags])
+        print(f'   node, 100 Hz rotor speed for {seconds:g} s: sent {sent}, received '
+              f'{len(a)} diagnostics; latency median {np.median(a):.2f} ms, p99 '
+              f'{np.percentile(a, 99):.2f} ms, max {a.max():.1f} ms')
+    finally:
+        live.close()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -293,7 +341,11 @@ def main():
                     help='dense sweep on every 50th point only (scaled), not on all 1491')
     ap.add_argument('--only-node', action='store_true', help='sections 4 and 5 only')
     ap.add_argument('--only-fleet', action='store_true', help='sections 6 and 7 only')
+    ap.add_argument('--only-drivetrain', action='store_true', help='section 8 only')
     args = ap.parse_args()
+    if args.only_drivetrain:
+        drivetrain(args.node_seconds)
+        return
     if args.only_node:
         node_latency(args.node_seconds)
         node_rebuild()
@@ -313,6 +365,7 @@ def main():
         node_rebuild()
     replay_throughput()
     fleet_throughput()
+    drivetrain(args.node_seconds)
 
 
 if __name__ == '__main__':

@@ -239,8 +239,13 @@ def _add_make_demo_bag(sub):
                                    'near the 2 x mesh forced coincidence, nominal operation and '
                                    'a shutdown, on /rotor_speed and /generator/joint_states.')
     p.add_argument('--out', type=Path, default=Path('out/demo_bag'), help='bag directory')
-    p.add_argument('--duration', type=float, default=240.0, help='length in s')
+    p.add_argument('--duration', type=float, default=None,
+                   help='length in s (default 240; 250 with --drivetrain)')
     p.add_argument('--rate', type=float, default=20.0, help='sample rate in Hz')
+    p.add_argument('--drivetrain', action='store_true',
+                   help='the GRC 750 kW drivetrain run instead (one /rotor_speed topic, a ramp '
+                        'through a zone of each stage; 250 s by default; replay it with '
+                        '--params config/grc750_monitor.yaml)')
 
 
 def _add_fleet(sub):
@@ -449,10 +454,13 @@ def cmd_monitor(args, rest) -> int:
 
 
 def cmd_make_demo_bag(args) -> int:
-    from ..ros.demo_bag import write_demo_bag
-    if args.duration <= 0 or args.rate <= 0:
+    from ..ros.demo_bag import write_demo_bag, write_drivetrain_bag
+    duration = args.duration if args.duration is not None else (
+        250.0 if args.drivetrain else 240.0)
+    if duration <= 0 or args.rate <= 0:
         raise GearModalError('--duration and --rate must be positive')
-    counts = write_demo_bag(args.out, args.duration, args.rate)
+    write = write_drivetrain_bag if args.drivetrain else write_demo_bag
+    counts = write(args.out, duration, args.rate)
     print(f'wrote demo bag {args.out}: ' + ', '.join(f'{t} ({n})' for t, n in counts.items()))
     return 0
 

@@ -122,8 +122,41 @@ class ModeReferences:
         vr = vr / np.linalg.norm(vr, axis=0)
         order = _adjacent_pairs(order, w, vr)
         w, vr = w[order], vr[:, order]
+        vr = _canonical_degenerate(w, vr, reduction.state_harmonics(DEGENERATE_KMAX))
         vl = np.linalg.inv(vr).conj().T          # phi_j^H psi_k = delta_jk
         return cls(w, vr, vl)
+
+
+#: Stiffness harmonics that orient a repeated mode's eigenspace (:func:`_canonical_degenerate`).
+DEGENERATE_KMAX = 4
+
+
+def _canonical_degenerate(w, vr, ah):
+    """``vr`` with each repeated frequency's modes (identical planets in phase, identical
+    stages) rotated to a basis that does not depend on LAPACK: the eigenvectors of
+    Q^H (sum_(k != 0) A_k^H A_k) Q over the orthonormalised eigenspace Q, most strongly
+    modulated first (the zeroth-order states of degenerate perturbation theory), each with
+    its largest component real and positive; the conjugate labels get the conjugates."""
+    vr = vr.copy()
+    kmax = ah.shape[0] // 2
+    m = sum(a.conj().T @ a for k, a in enumerate(ah) if k != kmax)
+    pos = [i for i in range(len(w)) if w[i].imag > 0]
+    done = set()
+    for i in pos:
+        if i in done:
+            continue
+        grp = [j for j in pos if abs(w[j] - w[i]) <= 1e-8 * abs(w[i])]
+        done.update(grp)
+        if len(grp) < 2:
+            continue
+        q, _ = np.linalg.qr(vr[:, grp])
+        _, u = np.linalg.eigh(q.conj().T @ m @ q)
+        v = q @ u[:, ::-1]
+        big = v[np.argmax(np.abs(v), axis=0), np.arange(v.shape[1])]
+        v = v * (np.abs(big) / big)
+        vr[:, grp] = v
+        vr[:, [j + 1 for j in grp]] = v.conj()        # pairs are adjacent (_adjacent_pairs)
+    return vr
 
 
 def _adjacent_pairs(order, w, vr):

@@ -18,9 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
+from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
 
 __all__ = ['harmonic_indices', 'hyper_matrix_static', 'omega_diagonal', 'hyper_matrix',
-           'HillSpectrum', 'solve_dense']
+           'HillSpectrum', 'solve_dense', 'solve_near']
 
 
 def harmonic_indices(n: int) -> np.ndarray:
@@ -151,3 +153,44 @@ def solve_dense(state_harmonics: np.ndarray, n: int, omega_rad_s: float,
         w, vr = sla.eig(a, right=True, check_finite=False, overwrite_a=True)
         lv = None
     return HillSpectrum(omega_rad_s, n, w, vr.T.reshape(-1, 2 * n + 1, s), lv)
+
+
+def solve_near(state_harmonics: np.ndarray, n: int, omega_rad_s: float, sigma: complex,
+               count: int = 6) -> HillSpectrum:
+    """The ``count`` eigenpairs of A_hat (Eq. 9) nearest ``sigma``, by shift-invert Arnoldi.
+
+    A mesh stiffness with a few harmonics makes A_hat block-banded, so one sparse LU of
+    A_hat - sigma I replaces the dense decomposition of :func:`solve_dense` (for a spot check
+    at a larger n, where the dense one costs ~ (2N(2n+1))^3).
+
+    Parameters
+    ----------
+    state_harmonics : (4n+1, s, s) complex array, 1/s
+        As in :func:`hyper_matrix`.
+    n : int
+        Number of harmonics.
+    omega_rad_s : float, rad/s
+        Mesh frequency Omega.
+    sigma : complex, 1/s
+        The shift: the eigenvalues nearest it are returned.
+    count : int, optional
+        How many.
+
+    Returns
+    -------
+    HillSpectrum
+        ``count`` eigenpairs, nearest ``sigma`` first; no left eigenvectors.
+    """
+    s = state_harmonics.shape[1]
+    a = sp.csc_matrix(hyper_matrix(state_harmonics, n, omega_rad_s))
+    size = a.shape[0]
+    count = min(count, size - 2)
+    try:
+        w, v = eigs(a, k=count, sigma=sigma, which='LM', tol=1e-13)
+    except (ArpackError, ArpackNoConvergence):      # rare: fall back to the dense solve
+        spec = solve_dense(state_harmonics, n, omega_rad_s, left=False)
+        w, v = spec.eigenvalues, spec.right.reshape(len(spec.eigenvalues), -1).T
+    order = np.argsort(np.abs(w - sigma))[:count]
+    v = v[:, order] / np.linalg.norm(v[:, order], axis=0)
+    return HillSpectrum(float(omega_rad_s), n, w[order], v.T.reshape(len(order), 2 * n + 1, s),
+                        None)

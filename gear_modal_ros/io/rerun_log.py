@@ -21,7 +21,10 @@ Temporal entities:
 - ``campbell/now`` the operating point: Omega and the modal frequencies now, coloured by each
   mode's level, at most every ``NOW_PERIOD_S`` of log time (moves with the time cursor);
 - ``nf/worst`` log10 of the smallest NF_(j,k), 0 < |k| <= k_max, per mode; ``nf/mode_<j>``
-  log10 NF_(j,k) per harmonic (``k=+2``); ``nf/thresholds`` log10 nf_warn and nf_error;
+  log10 NF_(j,k) per harmonic (``k=+2``); ``nf/thresholds`` log10 nf_warn and nf_error; for
+  a drivetrain (per-stage analysis) ``nf/stage/<stage>`` the smallest per mode of that stage's
+  harmonics k Omega_s, ``nf/mode_<j>`` a series per stage and harmonic and ``nf/worst`` the
+  smallest over the stages; the Campbell diagram's mesh orders are every stage's k Omega_s;
 - ``speed`` Omega [rad/s] and the wheel shaft [rpm], at most every ``OMEGA_PERIOD_S``;
 - ``warnings`` level changes (levels by name: OK, WARN, ERROR, STALE), zone events in the
   monitored range and session events; ``events/informational`` the zone events outside it.
@@ -255,13 +258,14 @@ class RerunLogger:
     def __init__(self, path, modes, k_max: int = 3, connect_url: str | None = None,
                  application_id: str = 'gear_modal_ros', rotate_s: float = 3600.0,
                  flush_timeout_s: float = 0.0, nf_error: float = 0.3,
-                 write_footer: bool | None = None):
+                 write_footer: bool | None = None, stages=()):
         _quiet_footer_warning()
         import rerun as rr
         self.rr = rr
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.modes = list(modes)
+        self.stages = list(stages) if len(stages) > 1 else []   # a drivetrain's stages
         self.k_max = k_max
         self.nf_error = float(nf_error)
         self.nf_warn = 1.0
@@ -301,7 +305,7 @@ class RerunLogger:
         sinks = [rr.FileSink(str(path), write_footer=self.write_footer)]
         if self.connect_url:                 # tee: the file keeps everything the viewer sees
             sinks.append(rr.GrpcSink(self.connect_url))
-        self.rec.set_sinks(*sinks, default_blueprint=blueprint(self.modes, self.k_max))
+        self.rec.set_sinks(*sinks, default_blueprint=blueprint(self.modes, self.k_max, self.stages))
         self.paths.append(path)
         for entity, archetypes in self._static.items():
             self.rec.log(entity, *archetypes, static=True)
@@ -376,10 +380,14 @@ class RerunLogger:
         if nf_error is not None:
             self.nf_error = float(nf_error)
         orders = tuple(range(1, int(zone_map.settings.zone_k_forced) + 1)) or MESH_ORDERS
-        ax = CampbellAxes.for_zone_map(zone_map, self.modes, rpm_per_rad_s, orders)
+        lines = _order_specs(orders, getattr(zone_map, 'scales', None))
+        ax = CampbellAxes.for_zone_map(zone_map, self.modes, rpm_per_rad_s,
+                                       [m for m, _ in lines])
         self.axes = ax
         self._style_nf(zone_map.reference_hz, zone_map.settings.harmonics)
-        monitored = [z for z in zone_map.zones if z.omega_hi_rad_s >= lo and z.omega_lo_rad_s <= hi]
+        # a modulation zone is informational wherever it lies (it never raises a level)
+        monitored = [z for z in zone_map.zones if z.monitorable and z.omega_hi_rad_s >= lo
+                     and z.omega_lo_rad_s <= hi]
         info = [z for z in zone_map.zones if z not in monitored]
         grid, frame, labels = _axes_archetypes(rr, ax)
         self._log_static('campbell/axes', grid)
@@ -389,7 +397,7 @@ class RerunLogger:
         self._log_static('campbell/zones/monitored', *self._zone_bands(monitored, True))
         self._log_static('campbell/zones/informational', *self._zone_bands(info, False))
         self._log_static('campbell/modes', self._mode_lines(zone_map))
-        self._log_static('campbell/mesh_orders', *self._order_lines(orders))
+        self._log_static('campbell/mesh_orders', *self._order_lines(lines))
         self._log_static('campbell/legend', self._legend(monitored + info))
         self._now_style()
         self._log_static('zones/monitored', rr.TextDocument(
@@ -398,7 +406,8 @@ class RerunLogger:
                         f'rpm)'), media_type='text/markdown'))
         self._log_static('zones/informational', rr.TextDocument(
             _zone_table(info, rpm_per_rad_s, 'Informational zones (outside the monitored '
-                        'range: reported, never warned)'), media_type='text/markdown'))
+                        'range, or modulation without a family coincidence: reported, never '
+                        'warned)'), media_type='text/markdown'))
 
     def _band(self, z_lo, z_hi):
         """(x0, x1) of an Omega interval in scene units, at least 0.4 % of the width wide."""
@@ -452,15 +461,16 @@ class RerunLogger:
                                     colors=[mode_color(i) for i in range(len(self.modes))],
                                     radii=self.rr.Radius.ui_points(2.0), draw_order=6.0)
 
-    def _order_lines(self, orders):
+    def _order_lines(self, lines):
+        """The mesh-order lines (multiple of Omega, label) of :func:`_order_specs`."""
         ax = self.axes
         om = np.linspace(ax.om_lo, ax.om_hi, 200)
-        strips = [ax.xy(om, k * om / TWO_PI) for k in orders]
+        strips = [ax.xy(om, m * om / TWO_PI) for m, _ in lines]
         ends = [s[-1] + [0.03 * ax.W, -LABEL_DY * ax.H] for s in strips]
-        return (self.rr.LineStrips2D(strips, labels=[f'{k} x mesh' for k in orders],
+        return (self.rr.LineStrips2D(strips, labels=[_order_name(t) for _, t in lines],
                                      show_labels=False, colors=[(170, 170, 170)],
                                      radii=self.rr.Radius.ui_points(0.8), draw_order=5.0),
-                self.rr.Points2D(ends, labels=[f'{k}x' for k in orders], radii=0.01,
+                self.rr.Points2D(ends, labels=[t for _, t in lines], radii=0.01,
                                  colors=[(190, 190, 190)], show_labels=True))
 
     def _legend(self, zones):
@@ -525,11 +535,15 @@ class RerunLogger:
         self._log_static('nf/thresholds', rr.SeriesLines(
             names=[f'warn NF {self.nf_warn:g}', f'error NF {self.nf_error:g}'],
             colors=[_LEVEL_COLORS[Level.WARN], _LEVEL_COLORS[Level.ERROR]], widths=1.0))
+        for st in self.stages:
+            self._log_static(f'nf/stage/{st}', rr.SeriesLines(
+                names=names, colors=[mode_color(i) for i in range(len(names))], widths=1.5))
         for j in self.modes:
             ks = self._harmonics(n)
+            series = ([f'{_stage_short(st)} k={k:+d}' for st in self.stages for k in ks]
+                      or [f'k={k:+d}' for k in ks])
             self._log_static(f'nf/mode_{j}', rr.SeriesLines(
-                names=[f'k={k:+d}' for k in ks], widths=1.0,
-                colors=[mode_color(i) for i in range(len(ks))]))
+                names=series, widths=1.0, colors=[mode_color(i) for i in range(len(series))]))
         self._log_static('speed', rr.SeriesLines(
             names=['mesh frequency Omega [rad/s]', 'wheel shaft [rpm]'],
             colors=[(120, 180, 255), (255, 210, 90)], widths=1.5))
@@ -557,10 +571,13 @@ class RerunLogger:
         self._time(t_ns)
         idx = np.asarray(self.modes) - 1
         cols = basis.n + np.asarray(self._harmonics(basis.n))
-        lg = np.log10(np.clip(basis.nf[idx][:, cols], *NF_CLIP))
+        nf = basis.nf if self.stages else basis.nf[None]           # (S, 2N, 2n+1)
+        lg = np.log10(np.clip(nf[:, idx][:, :, cols], *NF_CLIP))   # (S, modes, harmonics)
         for row, j in enumerate(self.modes):
-            self.rec.log(f'nf/mode_{j}', rr.Scalars(lg[row]))
-        self.rec.log('nf/worst', rr.Scalars(lg.min(axis=1)))
+            self.rec.log(f'nf/mode_{j}', rr.Scalars(lg[:, row].ravel()))
+        for i, st in enumerate(self.stages):
+            self.rec.log(f'nf/stage/{st}', rr.Scalars(lg[i].min(axis=1)))
+        self.rec.log('nf/worst', rr.Scalars(lg.min(axis=(0, 2))))
         if self._due('thresholds', t_ns, self.THRESHOLD_PERIOD_S):
             self.rec.log('nf/thresholds', rr.Scalars(np.log10([self.nf_warn, self.nf_error])))
         if self.axes is not None and self._due('now', t_ns, self.NOW_PERIOD_S):
@@ -741,7 +758,26 @@ def _shape_bounds(n_modes: int):
                               y_range=(-0.7 * SHAPE_ROW, SHAPE_ROW * (n_modes - 0.1)))
 
 
-def blueprint(modes, k_max: int = 3):
+def _order_specs(orders, scales=None) -> list:
+    """(multiple of Omega, label) of each mesh-order line: k Omega, or for a drivetrain
+    k Omega_s = k scale_s Omega of every stage (labelled with the stage)."""
+    if not scales or len(scales) < 2:
+        return [(float(k), f'{k}x') for k in orders]
+    return [(k * float(c), f'{k}x {_stage_short(st)}') for st, c in scales.items()
+            for k in orders]
+
+
+def _order_name(label: str) -> str:
+    """'2x' -> '2 x mesh', '2x high speed' -> '2 x high speed mesh'."""
+    k, _, stage = label.partition('x')
+    return f'{k} x{stage} mesh'
+
+
+def _stage_short(stage: str) -> str:
+    return stage.replace('_', ' ')
+
+
+def blueprint(modes, k_max: int = 3, stages=()):
     """The default blueprint: Campbell diagram, NF and speed over the whole run, zone tables,
     warnings, mode shapes.
 
@@ -751,6 +787,9 @@ def blueprint(modes, k_max: int = 3):
         The monitored modes (one NF tab each).
     k_max : int
         Harmonics 0 < |k| <= k_max in the NF views.
+    stages : list of str
+        A drivetrain's stages (one NF tab each: the worst NF per mode of that stage's
+        harmonics); empty for one stage.
     """
     import rerun as rr
     import rerun.blueprint as rrb
@@ -767,6 +806,11 @@ def blueprint(modes, k_max: int = 3):
                                   plot_legend=rrb.PlotLegend('LeftTop'),
                                   axis_y=nf_axis, time_ranges=whole,
                                   axis_x=x_all)]
+    nf_tabs += [rrb.TimeSeriesView(origin='/nf', contents=[f'/nf/stage/{st}', '/nf/thresholds'],
+                                   name=f'log10 NF per mode, {_stage_short(st)} stage',
+                                   plot_legend=rrb.PlotLegend('LeftTop'), axis_y=nf_axis,
+                                   time_ranges=whole, axis_x=x_all)
+                for st in stages]
     nf_tabs += [rrb.TimeSeriesView(origin='/nf', contents=[f'/nf/mode_{j}', '/nf/thresholds'],
                                    name=f'log10 NF mode {j}', axis_y=nf_axis, time_ranges=whole,
                                    plot_legend=rrb.PlotLegend('LeftTop'),

@@ -78,5 +78,12 @@ def default_model_path() -> Path:
 
 
 def resolve_model_path(path: str | Path | None) -> Path:
-    """``path`` as a Path, or the embedded paper case when it is empty or None."""
-    return Path(path) if path else default_model_path()
+    """``path`` as a Path, or the embedded paper case when it is empty or None; a bare file
+    name that is not in the working directory is looked up among the shipped models
+    (``grc750_drivetrain.yaml``), so a parameter file works from any directory."""
+    if not path:
+        return default_model_path()
+    p = Path(path)
+    if not p.exists() and p.parent == Path('.') and config_path(p.name).is_file():
+        return config_path(p.name)
+    return p

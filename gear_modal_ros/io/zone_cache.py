@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SettingsError
 from ..monitor.settings import ZoneSettings
+from ..monitor.zone_data import DrivetrainZoneMap, stage_text
 from ..monitor.zones import Zone, ZoneMap, build_zone_map, zone_key
 from .progress import bar
 
@@ -94,11 +96,84 @@ def zone_map_for(model, settings: ZoneSettings, cache_dir=None, progress=False,
         The map and whether it came from the cache.
     """
     s = settings.resolved(model.operating_range_rad_s)
+    if model.is_drivetrain:
+        return _drivetrain_map(model, s, cache_dir, progress, use_cache)
 
     def build() -> ZoneMap:
         wrap = bar if progress is True else (progress or None)
         return build_zone_map(model.system().elastic(), s, model.hash, progress=wrap)
     return cached(zone_key(model.hash, s), build, cache_dir, use_cache)
+
+
+def _drivetrain_map(model, settings: ZoneSettings, cache_dir, progress, use_cache
+                    ) -> tuple[DrivetrainZoneMap, bool]:
+    """Each stage's map (cached on its own) over its Omega_s = scale_s Omega, the range
+    and step of ``settings`` (in the first stage's Omega) scaled alike, merged. Stages not
+    in the cache are built side by side (:func:`_build_stages`)."""
+    scales = model.stage_scales()
+    jobs = {st: (model.stage_model(st), _stage_settings(settings, st, c))
+            for st, c in scales.items()}
+    built = _build_stages({st: j for st, j in jobs.items()
+                           if not _is_cached(j[0], j[1], cache_dir, use_cache)}, progress)
+    maps, hits = {}, []
+    for st, (m, s) in jobs.items():
+        wrap = bar if progress is True else (progress or None)
+        maps[st], hit = cached(zone_key(m.hash, s), lambda m=m, s=s, st=st: built.get(st) or
+                               build_zone_map(m.system().elastic(), s, m.hash, progress=wrap),
+                               cache_dir, use_cache)
+        hits.append(hit)
+    return DrivetrainZoneMap.merge(maps, scales, settings, model.hash), all(hits)
+
+
+def _stage_settings(settings: ZoneSettings, stage: str, scale: float) -> ZoneSettings:
+    try:
+        return replace(settings, zone_min_rad_s=settings.zone_min_rad_s * scale,
+                       zone_max_rad_s=settings.zone_max_rad_s * scale,
+                       zone_step_rad_s=settings.zone_step_rad_s * scale)
+    except SettingsError as exc:
+        raise SettingsError(f'{stage_text(stage)} (Omega x {scale:.4g}): {exc}') from None
+
+
+def _is_cached(model, settings, cache_dir, use_cache) -> bool:
+    key = zone_key(model.hash, settings)
+    path = Path(cache_dir or default_cache_dir()) / f'zones-{key}.npz'
+    return bool(use_cache) and path.is_file()
+
+
+#: Processes that build a drivetrain's stage maps side by side (each with one BLAS thread:
+#: the dense solves are too small to gain from more, and two threaded builds on two cores
+#: oversubscribe them: measured 117 s against 17 s for two GRC stages).
+STAGE_WORKERS = 2
+
+
+def _build_stages(jobs: dict, progress) -> dict:
+    """{stage: ZoneMap} of ``jobs`` ({stage: (stage model, settings)}), built in a pool of
+    :data:`STAGE_WORKERS` spawned processes when there are several (one: built here)."""
+    workers = min(STAGE_WORKERS, len(jobs), os.cpu_count() or 1)
+    if workers < 2:
+        return {}
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    out = {}
+    # spawn, never fork: the caller may be a node with DDS and executor threads
+    with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context('spawn'),
+                                initializer=_one_blas_thread) as pool:
+        futs = {pool.submit(_build_one, m, s): st for st, (m, s) in jobs.items()}
+        for f in cf.as_completed(futs):
+            out[futs[f]] = f.result()
+            if progress is True:
+                print(f'zone map: {stage_text(futs[f])} done', flush=True)
+    return out
+
+
+def _one_blas_thread():
+    from threadpoolctl import threadpool_limits
+    global _BLAS_LIMIT
+    _BLAS_LIMIT = threadpool_limits(limits=1, user_api='blas')
+
+
+def _build_one(model, settings):
+    return build_zone_map(model.system().elastic(), settings, model.hash)
 
 
 def cached(key: str, build, cache_dir=None, use_cache: bool = True) -> tuple[ZoneMap, bool]:

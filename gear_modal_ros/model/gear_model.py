@@ -298,6 +298,31 @@ class GearModel:
         """The gear stages of the meshes, in file order ([''] for a one-stage model)."""
         return list(dict.fromkeys(m.stage for m in self.meshes))
 
+    @property
+    def is_drivetrain(self) -> bool:
+        """Several stages with their own mesh frequencies (analysed per stage)."""
+        return len(self.stages) > 1
+
+    @property
+    def omega_per_speed(self) -> float:
+        """The monitor's Omega per unit speed of the measured shaft: the first mesh's wheel
+        teeth (:attr:`mesh_teeth`); for a drivetrain with an ``input``, the first stage's
+        mesh frequency per unit input speed (the drivetrain is monitored in the first stage's
+        Omega, every stage at its own multiple of it: :meth:`stage_scales`)."""
+        if self.is_drivetrain and self.input_speed is not None:
+            return self.stage_ratio(self.stages[0], self.input_speed[0])
+        return float(self.mesh_teeth)
+
+    def stage_scales(self) -> dict[str, float]:
+        """Each stage's mesh frequency per unit of the first stage's ({'': 1.0} for one
+        stage): Omega_s = scale_s Omega_1, from the rigid-body kinematics."""
+        if not self.is_drivetrain:
+            return {self.stages[0]: 1.0}
+        ref = self.meshes[0].wheel.dof if self.meshes[0].wheel is not None else \
+            self.meshes[0].speed_dof
+        r0 = self.stage_ratio(self.stages[0], ref)
+        return {st: self.stage_ratio(st, ref) / r0 for st in self.stages}
+
     def stage_model(self, stage: str) -> 'GearModel':
         """The per-stage analysis of a drivetrain: the meshes of ``stage`` periodic at its
         own mesh frequency, every other stage's meshes at their mean stiffness. Exact when

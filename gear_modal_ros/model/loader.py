@@ -150,6 +150,11 @@ def _build(top: _Map, base_dir: Path) -> GearModel:
                       dparams, np.asarray(load, dtype=float), nominal, op, src, '', cmat)
     model.input_speed = _input_on_merged(speed_in, names, src)
     _check_connected(model, src)
+    if model.is_drivetrain and model.input_speed is not None and nominal is None and op is None:
+        # monitored in the first stage's Omega: its nominal value and operating range
+        first_stage = model.stage_model(model.stages[0])
+        model.nominal_mesh_frequency_rad_s = first_stage.nominal_mesh_frequency_rad_s
+        model.operating_range_rad_s = first_stage.operating_range_rad_s
     check_model(model, src, [f'{w}.stiffness_N_m_per_rad' for w in shaft_where]
                 + [f'{w}.stiffness' for w in mesh_where],
                 [f'{src}: dofs[{i}].inertia_kg_m2' for i in first])

@@ -169,8 +169,8 @@ class ExposureCollector:
                 margin = np.where(inside, -np.minimum(om - lo, hi - om),
                                   np.where(om < lo, lo - om, om - hi))
                 e.min_margin_rad_s = min(e.min_margin_rad_s, float(margin.min()))
-                if z.kind == 'parametric' and inside.any():
-                    nf = seg.zone_map.nf_at(z.mode, z.harmonic, om[inside])
+                if z.kind in ('parametric', 'modulation') and inside.any():
+                    nf = seg.zone_map.zone_nf(z, om[inside])
                     e.min_nf_inside = float(np.nanmin([e.min_nf_inside, nf.min()]))
         return sorted(self.zones.values(), key=lambda e: (e.mode, e.omega_lo_rad_s, e.zone))
 

@@ -50,6 +50,8 @@ class WarningRecord:
         The basis eigenvalue's frequency [Hz] and damping ratio at Omega.
     zone_kind, cause : str
         The nearest relevant zone's kind and mechanism.
+    stage : str
+        A drivetrain's stage whose mesh harmonic the zone involves ('' for one stage).
     harmonic : int
         Its harmonic k.
     nf_now, nf_min_in_zone : float
@@ -95,6 +97,7 @@ class WarningRecord:
     zone_kind: str = ''
     harmonic: int = 0
     cause: str = ''
+    stage: str = ''
     nf_now: float = float('nan')
     nf_min_in_zone: float = float('nan')
     zone_lo_rad_s: float = float('nan')
@@ -120,6 +123,14 @@ class WarningRecord:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def _decimals(lo: float, hi: float) -> int:
+    """Decimals that tell a zone's edges apart (1, up to 4 for a zone narrower than 0.1)."""
+    width = abs(hi - lo)
+    if not math.isfinite(width) or width >= 0.1:
+        return 1
+    return int(min(4, max(1, math.ceil(-math.log10(max(width, 1e-12))) + 1)))
 
 
 def margin_and_entry(zone: Zone, omega: float, rate: float, steady: bool
@@ -308,8 +319,9 @@ class ResonancePredictor:
         return hi >= mlo and lo <= mhi
 
     def monitored_zone(self, z: Zone) -> bool:
-        """The zone overlaps the monitored range (else it is informational)."""
-        return self._monitored(z.omega_lo_rad_s, z.omega_hi_rad_s)
+        """The zone can raise a level and overlaps the monitored range (else it is
+        informational: a modulation zone always is)."""
+        return z.monitorable and self._monitored(z.omega_lo_rad_s, z.omega_hi_rad_s)
 
     def label(self, mode: int, zone_map: ZoneMap | None = None) -> str:
         """``mode 3 (399 Hz)``: the mode and its time-invariant frequency."""
@@ -388,8 +400,7 @@ class ResonancePredictor:
             else:
                 self._near.discard(zi)
             # NF matters to the level only inside a parametric zone (else: at record time)
-            nf_now = (zm.nf_at(mode, z.harmonic, om) if inside and z.kind == 'parametric'
-                      else math.nan)
+            nf_now = (zm.zone_nf(z, om) if inside and z.kind == 'parametric' else math.nan)
             lev = self._zone_level(z, inside, near, tte, nf_now, was_error)
             informational = not (in_range and monitored)
             if informational and lev > Level.OK:
@@ -430,9 +441,10 @@ class ResonancePredictor:
                             info=list(st.info), eigenvalue_error_per_s=zm.error_at(mode, om))
         if st.best is not None:
             _, z, margin, tte, nf_now, lev, informational = st.best
-            if z.kind == 'parametric' and math.isnan(nf_now):
-                nf_now = zm.nf_at(mode, z.harmonic, om)
+            if z.kind in ('parametric', 'modulation') and math.isnan(nf_now):
+                nf_now = zm.zone_nf(z, om)
             rec.zone_kind, rec.harmonic, rec.cause = z.kind, z.harmonic, z.cause
+            rec.stage = z.stage
             rec.nf_now, rec.nf_min_in_zone = nf_now, z.nf_min
             rec.zone_lo_rad_s, rec.zone_hi_rad_s = z.omega_lo_rad_s, z.omega_hi_rad_s
             rec.zone_lo_rpm = self.rpm(z.omega_lo_rad_s)
@@ -497,11 +509,13 @@ class ResonancePredictor:
     def _message(self, rec: WarningRecord, raw: Level) -> str:
         if rec.zone_kind == '':
             return 'no zone of this mode in the map'
-        where = (f'zone {rec.zone_lo_rad_s:.1f}-{rec.zone_hi_rad_s:.1f} rad/s '
-                 f'({rec.zone_lo_rpm:.1f}-{rec.zone_hi_rpm:.1f} rpm)')
+        d, dr = _decimals(rec.zone_lo_rad_s, rec.zone_hi_rad_s), _decimals(rec.zone_lo_rpm,
+                                                                            rec.zone_hi_rpm)
+        where = (f'zone {rec.zone_lo_rad_s:.{d}f}-{rec.zone_hi_rad_s:.{d}f} rad/s '
+                 f'({rec.zone_lo_rpm:.{dr}f}-{rec.zone_hi_rpm:.{dr}f} rpm)')
         if rec.time_to_entry_s == 0:
             state = 'inside'
-            if rec.zone_kind == 'parametric':
+            if rec.zone_kind in ('parametric', 'modulation'):
                 state += f', NF {rec.nf_now:.2f}'
             if rec.zone_kind == 'instability':
                 state += f', growth {rec.growth_rate_per_s:.3g} 1/s'

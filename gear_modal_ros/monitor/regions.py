@@ -28,11 +28,15 @@ from .zone_data import Zone
 from .zone_sweep import (DirectSolver, ZoneSweep, edge, intervals, lock_split, pair_cause,
                          positive_label)
 
-__all__ = ['instability_zones', 'principal_zones', 'EDGE_RTOL']
+__all__ = ['instability_zones', 'principal_zones', 'narrow_principal_zones', 'EDGE_RTOL']
 
 #: Relative agreement of two edge estimates (Hill and exact, or n and n + dn) of a converged
 #: zone: 0.1 % of Omega.
 EDGE_RTOL = 1e-3
+
+#: A principal tongue narrower than the grid is a zone only if its lock-in consumes at least
+#: this share of the mode's damping at its centre (fainter ones are counted in a note).
+NARROW_MIN_CONSUMED = 0.1
 
 #: Largest damping scale searched for the onset of a region unstable at the nominal damping.
 MAX_DAMPING_SCALE = 8.0
@@ -188,6 +192,74 @@ def principal_zones(sw: ZoneSweep) -> list:
     return zones
 
 
+def narrow_principal_zones(sw: ZoneSweep, zones: list) -> list:
+    """Principal regions narrower than the grid step, which the sweep steps over: a mode
+    the mesh barely modulates (a drivetrain's rotor mode) locks only within ~1e-4 of its
+    tongue centre. Each tongue 2 w_j = k Omega (k <= n) in the range that no zone covers is
+    located by the fixed point Omega = 2 Im(lambda_j) / k and tested for lock-in there at
+    the map's n (:meth:`DirectSolver.pair_near`); a locked one is a zone, edges where the
+    split leaves the noise floor, margin as for :func:`principal_zones`; a faint one (its
+    lock-in consumes less than :data:`NARROW_MIN_CONSUMED` of the damping) is only counted."""
+    if not np.any(sw.reduction.damping):
+        return []
+    lo, hi = float(sw.grid[0]), float(sw.grid[-1])
+    out = []
+    for j in sw.positive:
+        lam_j = sw.res.eigenvalues[:, j]
+        for k in range(1, sw.settings.harmonics + 1):
+            om = _tongue_centre(sw.grid, np.abs(lam_j.imag), k)
+            if om is None:
+                continue
+            a = np.interp(om, sw.grid, lam_j.real) + 1j * np.interp(om, sw.grid, lam_j.imag)
+            for _ in range(2):                   # the fixed point, from the sweep's guess
+                a, _b = sw.solver.pair_near(om, j, a, k)
+                om = 2 * abs(a.imag) / k
+            if not lo < om < hi or _covered(zones + out, j, k, om):
+                continue
+            pair = sw.solver.pair_near(om, j, a, k)
+            if not _locked(sw, pair, om):
+                continue
+            if _consumed(pair) < NARROW_MIN_CONSUMED:
+                sw.faint.add((j, k))
+                continue
+            out.append(_narrow_zone(sw, j, k, om, a))
+    if sw.faint:
+        sw.notes.append(f'{len(sw.faint)} principal tongue(s) narrower than the grid consume less than '
+                        f'{NARROW_MIN_CONSUMED:.0%} of their mode\'s damping: not zones')
+    return out
+
+
+def _consumed(pair) -> float:
+    """Share of the pair's damping the lock-in consumes (1 at the onset of instability)."""
+    a, b = pair
+    return abs(a.real - b.real) / max(abs(a.real + b.real), 1e-300)
+
+
+def _covered(zones: list, j: int, k: int, om: float) -> bool:
+    return any(z.mode == j + 1 and z.kind in ('principal', 'instability') and z.harmonic == k
+               and z.omega_lo_rad_s <= om <= z.omega_hi_rad_s for z in zones)
+
+
+def _narrow_zone(sw: ZoneSweep, j: int, k: int, om: float, lam) -> Zone:
+    """The principal region of mode j locked at ``om`` (tongue centre), its edges from an
+    outward search in relative steps of 4x from 1e-8 of Omega."""
+    def f(w):
+        a, b = sw.solver.pair_near(w, j, lam, k)
+        return abs(a.real - b.real) - float(sw.hill_floor(w))
+    edges = []
+    for side in (-1.0, 1.0):
+        d = 1e-8 * om
+        while f(om + side * d) > 0 and d < sw.settings.zone_step_rad_s:
+            d *= 4.0
+        a, b = sorted((om + side * d / 4.0, om + side * d))
+        edges.append(float(edge(f, a, b, f(a), f(b), rtol=1e-9)))
+    kk = '' if k == 1 else f'{k} '
+    margin = 1.0 - _onset_scale(sw, j, om, k)
+    return Zone('principal', j + 1, k, edges[0], edges[1], float(om),
+                f'2 w{j + 1} = {kk}Omega (principal parametric, narrower than the grid)',
+                margin=margin, partner=j + 1, mode_hz=float(sw.ref[j]))
+
+
 def _merge_touching(zones: list, gap_rad_s: float) -> list:
     """One region from pieces of a mode's region that touch (within ``gap_rad_s``): a
     degenerate pair (planet modes) swaps its conjugate labels inside the region and splits
@@ -225,13 +297,13 @@ def _principal_zone(sw: ZoneSweep, j: int, i0: int, i1: int, split):
     e = solver.basis(w_worst).eigenvalues
     k = int(np.rint(2 * e[j].imag / w_worst))
     kk = '' if k == 1 else f'{k} '
-    margin = 1.0 - _onset_scale(sw, j, w_worst)
+    margin = 1.0 - _onset_scale(sw, j, w_worst, k)
     return Zone('principal', j + 1, k, float(lo), float(hi), w_worst,
                 f'2 w{j + 1} = {kk}Omega (principal parametric)', margin=margin,
                 partner=j + 1, mode_hz=float(sw.ref[j]))
 
 
-def _onset_scale(sw: ZoneSweep, j: int, w: float) -> float:
+def _onset_scale(sw: ZoneSweep, j: int, w: float, k: int) -> float:
     """s*: the damping scale at which mode j's region turns unstable at ``w`` (exact growth
     where it is cheap, the Hill basis otherwise)."""
     red = sw.reduction
@@ -240,9 +312,12 @@ def _onset_scale(sw: ZoneSweep, j: int, w: float) -> float:
             return floquet_growth_rate(red.with_damping_scale(s), w)
         floor = float(sw.exact_floor(w))
     else:
-        def growth(s):
-            return DirectSolver(red.with_damping_scale(s), sw.settings.harmonics).growth(
-                w, [j, j + 1])
+        guess = sw.solver.basis(w).eigenvalues[j]
+
+        def growth(s):                  # the pair alone (a sparse solve near it), no dense one
+            a, b = DirectSolver(red.with_damping_scale(s), sw.settings.harmonics).pair_near(
+                w, j, guess, k)
+            return max(a.real, b.real)
         floor = float(sw.hill_floor(w))
     hi = 1.0 if growth(1.0) <= floor else MAX_DAMPING_SCALE
     return onset_damping_scale(growth, floor, hi)
@@ -254,20 +329,22 @@ def order_check(sw: ZoneSweep, zones: list, fine: DirectSolver) -> None:
     For each mode j and order k <= n + dn whose tongue 2 w_j = k Omega lies in the range, the
     finer solver locates the tongue by the fixed point Omega = 2 Im(lambda_j(Omega)) / k and
     tests the lock-in there (undamped: growth). A tongue locked at the finer n but without a
-    principal or instability zone of that mode and order at n is beyond the map's truncation.
+    principal or instability zone of that mode and order at n is beyond the map's truncation
+    (a faint one, locked at n too but too weak to be a zone, :func:`narrow_principal_zones`,
+    is not). The pair is solved alone near its guess (:meth:`DirectSolver.pair_near`).
     """
     lo, hi = float(sw.grid[0]), float(sw.grid[-1])
     missed = []
     for j in sw.positive:
-        w_j = np.abs(sw.res.eigenvalues[:, j].imag)
+        lam_j = sw.res.eigenvalues[:, j]
         for k in range(1, fine.n + 1):
-            om = _tongue_centre(sw.grid, w_j, k)
-            if om is None:
+            om = _tongue_centre(sw.grid, np.abs(lam_j.imag), k)
+            if om is None or (j, k) in sw.faint:       # locked at n already, too weak
                 continue
-            om = 2 * abs(fine.basis(om).eigenvalues[j].imag) / k     # one step at the finer n
-            if not lo <= om <= hi:
-                continue
-            if om is None or not _locked(sw, fine, j, om):
+            guess = np.interp(om, sw.grid, lam_j.real) + 1j * np.interp(om, sw.grid, lam_j.imag)
+            a, _ = fine.pair_near(om, j, guess, k)
+            om = 2 * abs(a.imag) / k                     # one step at the finer n
+            if not lo <= om <= hi or not _locked(sw, fine.pair_near(om, j, a, k), om):
                 continue
             if not any(z.mode == j + 1 and z.kind in ('principal', 'instability')
                        and z.harmonic == k and z.contains(om, sw.settings.zone_step_rad_s)
@@ -295,8 +372,9 @@ def _tongue_centre(grid: np.ndarray, w_j: np.ndarray, k: int):
     return float(grid[i] - d[i] * (grid[i + 1] - grid[i]) / (d[i + 1] - d[i]))
 
 
-def _locked(sw: ZoneSweep, fine: DirectSolver, j: int, om: float) -> bool:
-    """Is mode j's conjugate pair locked (split damping or growth) at ``om``, finer n?"""
-    e = fine.basis(om).eigenvalues
+def _locked(sw: ZoneSweep, pair: tuple, om: float) -> bool:
+    """Is mode j's conjugate pair (lambda_j, lambda_(j+1) at the finer n) locked at ``om``:
+    split damping or growth above the Hill noise floor?"""
+    a, b = pair
     floor = float(sw.hill_floor(om))
-    return lock_split(e, j) > floor or max(e[j].real, e[j + 1].real) > floor
+    return abs(a.real - b.real) > floor or max(a.real, b.real) > floor

@@ -27,6 +27,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..core.continuation import ContinuationTracker
+from ..core.stages import StageTrackers
 from ..errors import GearModalError
 from .levels import START, Level
 from .prediction import ResonancePredictor
@@ -151,6 +152,15 @@ class PipelineStep:
         return int(max((st.level for st in self.states), default=0))
 
 
+def basis_tracker(model, n: int):
+    """The basis continuation of ``model``: one tracker, or for a drivetrain one per stage
+    at its own multiple of Omega (:class:`~..core.stages.StageTrackers`)."""
+    if model.is_drivetrain:
+        return StageTrackers({st: model.stage_model(st).system().elastic()
+                              for st in model.stages}, model.stage_scales(), n)
+    return ContinuationTracker(model.system().elastic(), n)
+
+
 class MonitorPipeline:
     """Predictor plus continuation tracker for one model and zone map.
 
@@ -166,22 +176,24 @@ class MonitorPipeline:
         self.zone_map = zone_map
         self.settings = settings
         self.predictor = ResonancePredictor(zone_map, settings.prediction, self.wheel_teeth)
-        self.tracker = ContinuationTracker(model.system().elastic(), settings.zones.harmonics)
+        self.tracker = basis_tracker(model, settings.zones.harmonics)
         self._levels: dict[int, int] = {}
         self.reanchors = 0
         self._last_basis_t: float | None = None
         self._last_eval_t: float | None = None
 
     @property
-    def wheel_teeth(self) -> int:
-        """Teeth of the wheel whose shaft speed the sources measure (Omega = teeth * speed)."""
-        return self.model.mesh_teeth
+    def wheel_teeth(self) -> float:
+        """Omega per unit speed of the shaft the sources measure: the wheel's teeth, or for a
+        drivetrain the first stage's mesh frequency per unit input speed
+        (:attr:`GearModel.omega_per_speed`)."""
+        return self.model.omega_per_speed
 
     def swap(self, model, zone_map, settings: MonitorSettings):
         """Continue with a rebuilt model, zone map or settings; the speed trend, the levels
         and their hysteresis carry over; a new model re-anchors the tracker densely."""
         if model is not self.model or settings.harmonics != self.tracker.n:
-            self.tracker = ContinuationTracker(model.system().elastic(), settings.harmonics)
+            self.tracker = basis_tracker(model, settings.harmonics)
         self.model, self.zone_map, self.settings = model, zone_map, settings
         self.predictor.use(zone_map, settings.prediction, self.wheel_teeth)
 

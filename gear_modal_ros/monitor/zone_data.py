@@ -7,17 +7,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
 from .settings import ZoneSettings
 
-__all__ = ['Zone', 'ZoneMap', 'zone_key', 'ZONE_KINDS']
+__all__ = ['Zone', 'ZoneMap', 'DrivetrainZoneMap', 'zone_key', 'ZONE_KINDS', 'stage_text']
 
 #: The kinds of zone, in the order the map lists a mode's zones at one Omega.
-ZONE_KINDS = ('instability', 'principal', 'parametric', 'forced')
+ZONE_KINDS = ('instability', 'principal', 'parametric', 'forced', 'modulation')
 
 
 @dataclass
@@ -30,7 +30,9 @@ class Zone:
         ``parametric`` (NF_(j,k) < nf_warn, Eq. 23), ``instability`` (a Floquet multiplier
         |mu| > 1, confirmed by the exact monodromy), ``principal`` (a principal parametric
         region 2 w_j = k Omega, where the conjugate pair locks and the excitation consumes
-        part of the damping; stable, with a margin) or ``forced`` (k Omega = w_j).
+        part of the damping; stable, with a margin), ``forced`` (k Omega = w_j) or
+        ``modulation`` (NF_(j,k) < nf_warn without a family coincidence: frequency
+        modulation of a mode far above Omega; informational, never monitored).
     mode : int
         The elastic mode (its positive-frequency member), 1-based.
     harmonic : int
@@ -59,6 +61,11 @@ class Zone:
         larger n, or with the exact monodromy.
     check : str
         What the truncation check compared, in words.
+    stage : str
+        The drivetrain stage whose mesh harmonic is involved ('' for a one-stage model).
+    omega_scale : float
+        The stage's mesh frequency per unit of the map's Omega (1 for a one-stage model;
+        a drivetrain's map is in the first stage's Omega, :class:`DrivetrainZoneMap`).
     """
 
     kind: str                  # 'parametric' | 'instability' | 'principal' | 'forced'
@@ -75,19 +82,26 @@ class Zone:
     margin: float = float('nan')
     converged: bool = True
     check: str = ''
+    stage: str = ''
+    omega_scale: float = 1.0
 
     def __post_init__(self):
         # plain Python scalars (numpy ones do not serialise to JSON)
         self.mode, self.harmonic = int(self.mode), int(self.harmonic)
         self.partner = None if self.partner is None else int(self.partner)
         for name in ('omega_lo_rad_s', 'omega_hi_rad_s', 'omega_worst_rad_s', 'nf_min',
-                     'growth_rate_per_s', 'mode_hz', 'margin'):
+                     'growth_rate_per_s', 'mode_hz', 'margin', 'omega_scale'):
             setattr(self, name, float(getattr(self, name)))
         self.converged = bool(self.converged)
 
     @property
     def label(self) -> str:
         return f'mode {self.mode} ({self.mode_hz:.0f} Hz)'
+
+    @property
+    def monitorable(self) -> bool:
+        """A zone that can raise a level (a modulation zone never does)."""
+        return self.kind != 'modulation'
 
     def contains(self, omega_rad_s: float, widen_rad_s: float = 0.0) -> bool:
         return self.omega_lo_rad_s - widen_rad_s <= omega_rad_s <= self.omega_hi_rad_s + widen_rad_s
@@ -154,6 +168,10 @@ class ZoneMap:
         return complex(np.interp(omega_rad_s, self.omega_rad_s, lam.real),
                        np.interp(omega_rad_s, self.omega_rad_s, lam.imag))
 
+    def zone_nf(self, zone: Zone, omega_rad_s):
+        """NF_(mode, harmonic) of ``zone`` at Omega (a drivetrain map asks the zone's stage)."""
+        return self.nf_at(zone.mode, zone.harmonic, omega_rad_s)
+
     def error_at(self, mode: int, omega_rad_s: float) -> float:
         """Truncation error estimate of the mode's eigenvalue at Omega [1/s] (NaN: unknown)."""
         if self.errors is None:
@@ -174,6 +192,81 @@ class ZoneMap:
 
 def zone_key(model_hash: str, settings: ZoneSettings) -> str:
     """Cache key of a zone map: a hash of the model hash and every zone setting."""
-    text = json.dumps({'model': model_hash, 'settings': asdict(settings), 'v': 4},
+    text = json.dumps({'model': model_hash, 'settings': asdict(settings), 'v': 5},
                       sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def stage_text(stage: str) -> str:
+    """A stage's name in messages: ``high_speed`` -> ``high speed stage``."""
+    return f'{stage.replace("_", " ")} stage'
+
+
+@dataclass
+class DrivetrainZoneMap(ZoneMap):
+    """A drivetrain's per-stage zone maps as one map over the first stage's mesh frequency.
+
+    Each stage's map is built in its own Omega_s (its meshes periodic, the other stages at
+    their mean stiffness: exact when only that stage varies); here its zones are moved to
+    Omega = Omega_s / scale_s (scale_s from the kinematics, :meth:`GearModel.stage_scales`), so
+    one speed trend and one predictor serve every stage. The grid, NF and eigenvalues of the
+    base class are the first stage's (the time-invariant modes are the same in every stage
+    map: the other stages sit at their mean stiffness).
+
+    Parameters
+    ----------
+    stages : dict of str to ZoneMap
+        Each stage's map in its own Omega_s, in the drivetrain's stage order.
+    scales : dict of str to float
+        Omega_s per unit of the first stage's Omega.
+    """
+
+    stages: dict = field(default_factory=dict, repr=False)
+    scales: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def merge(cls, stages: dict, scales: dict, settings: ZoneSettings, model_hash: str
+              ) -> 'DrivetrainZoneMap':
+        """The drivetrain map of the stage maps (zones moved to the first stage's Omega,
+        their causes and notes prefixed by the stage).
+
+        Parameters
+        ----------
+        stages : dict of str to ZoneMap
+        scales : dict of str to float
+        settings : ZoneSettings
+            The settings in the first stage's Omega (range, step).
+        model_hash : str
+            The drivetrain model's hash.
+        """
+        zones, notes = [], []
+        for st, zm in stages.items():
+            c = float(scales[st])
+            zones += [replace(z, omega_lo_rad_s=z.omega_lo_rad_s / c,
+                              omega_hi_rad_s=z.omega_hi_rad_s / c,
+                              omega_worst_rad_s=z.omega_worst_rad_s / c,
+                              cause=f'{stage_text(st)}: {z.cause}', stage=st, omega_scale=c)
+                      for z in zm.zones]
+            notes += [f'{stage_text(st)}: {n}' for n in zm.notes]
+        zones.sort(key=lambda z: (z.omega_worst_rad_s, z.mode, ZONE_KINDS.index(z.kind)))
+        text = json.dumps({'drivetrain': model_hash, 'stages': {st: zm.key for st, zm
+                                                                  in stages.items()}})
+        key = hashlib.sha256(text.encode()).hexdigest()[:16]
+        ref = next(iter(stages.values()))
+        return cls(zones, settings, model_hash, key, ref.omega_rad_s, ref.nf, ref.eigenvalues,
+                   ref.reference_hz, notes, ref.errors, dict(stages),
+                   {st: float(scales[st]) for st in stages})
+
+    def zone_nf(self, zone: Zone, omega_rad_s):
+        """NF_(mode, harmonic) of ``zone`` at Omega, from its stage's map at Omega_s."""
+        zm = self.stages.get(zone.stage)
+        if zm is None:
+            return super().zone_nf(zone, omega_rad_s)
+        return zm.nf_at(zone.mode, zone.harmonic, np.asarray(omega_rad_s) * zone.omega_scale
+                        if np.ndim(omega_rad_s) else float(omega_rad_s) * zone.omega_scale)
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out['stages'] = {st: {'scale': self.scales[st], 'key': zm.key}
+                         for st, zm in self.stages.items()}
+        return out

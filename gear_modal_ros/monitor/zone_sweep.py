@@ -18,6 +18,7 @@ from scipy.optimize import brentq
 
 from ..core.basis import ModeReferences, solve_basis
 from ..core.continuation import SweepResult
+from ..core.hill import solve_near
 from ..core.stability import exact_noise_floor, floquet_growth_rate, hill_noise_floor
 from ..core.system import ElasticReduction
 from .settings import ZoneSettings
@@ -26,6 +27,7 @@ __all__ = ['ZoneSweep', 'DirectSolver', 'intervals', 'edge', 'harmonic_cause', '
            'positive_label', 'lock_split', 'mesh_shares', 'driving_meshes']
 
 SHARE_SHOWN = 0.1           # meshes (or planet groups) with less of the coupling go unnamed
+PARTNER_SHARE = 0.05        # a locked partner holds at least this of mode j + 1 (its block -k)
 
 
 def intervals(mask: np.ndarray):
@@ -61,6 +63,29 @@ class DirectSolver:
     def log_nf(self, j, k, om):
         """ln NF_(j,k) at ``om`` (Eq. 23)."""
         return float(np.log(self.basis(om).nf[j, self.n + k]))
+
+    def pair_near(self, om, j: int, sigma: complex, k: int) -> tuple[complex, complex]:
+        """(lambda_j, lambda_l): mode j's basis eigenvalue at ``om`` and, if its pair is
+        locked there by the tongue 2 w_j = k Omega, the locked partner, else conj(lambda_j),
+        without a dense solve. Of the eigenpairs nearest ``sigma`` (a guess of lambda_j;
+        :func:`..core.hill.solve_near`), lambda_j has most of mode j in block 0 (the
+        :func:`content_scores` rule); the partner, the family member lambda_(j+1) + i k Omega,
+        holds mode j + 1 in block -k and shares lambda_j's imaginary part (to 1e-4: the
+        lock of a mode coupled to others is not exact). The real parts are those of the
+        labels j, j + 1."""
+        spec = solve_near(self.ah, self.n, float(om), complex(sigma))
+        rigid = 2 * self.reduction.n_rigid            # the labels start with the rigid ones
+        r = spec.right / np.linalg.norm(spec.right, axis=(1, 2))[:, None, None]
+        lam, phi = spec.eigenvalues, self.refs.left
+        a = int(np.argmax(np.abs(r[:, self.n] @ phi[:, j - rigid].conj())))
+        share = np.abs(r[:, self.n - k] @ phi[:, j + 1 - rigid].conj()) ** 2
+        gap = np.abs(lam.imag - lam[a].imag)
+        ok = (gap <= 1e-4 * abs(lam[a])) & (share >= PARTNER_SHARE)
+        ok[a] = False
+        if not ok.any():
+            return complex(lam[a]), complex(np.conj(lam[a]))
+        b = int(np.argmin(np.where(ok, gap, np.inf)))
+        return complex(lam[a]), complex(lam[b])
 
     def growth(self, om, labels) -> float:
         """Largest Re(lambda) [1/s] of the basis eigenvalues ``labels`` at ``om``."""
@@ -98,6 +123,8 @@ class ZoneSweep:
     settings: ZoneSettings
     reduction: ElasticReduction
     notes: list = field(default_factory=list)
+    #: (label, k) of the faint principal tongues (locked at n, too weak to be zones)
+    faint: set = field(default_factory=set)
     _exact: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -4,8 +4,15 @@ Built once per model and settings from a continuation sweep (and cached on disk,
 of both):
 
 - **parametric** zones: for each elastic mode j (one per conjugate pair) and harmonic
-  1 <= |k| <= k_max, the Omega-intervals where NF_(j,k) < nf_warn (Eq. 23), with the minimum NF
-  and where it occurs (refined between grid points by direct solves);
+  1 <= |k| <= k_max, the Omega-intervals where NF_(j,k) < nf_warn (Eq. 23) and w_j + k Omega
+  meets a family (a coincidence), with the minimum NF and where it occurs (refined between
+  grid points by direct solves);
+- **modulation** zones: NF_(j,k) < nf_warn with no family coincidence: a mode far above the
+  mesh frequency whose frequency the stiffness variation modulates (sidebands w_j + k Omega of
+  comparable weight, a large modulation index), not a resonance. Taken from the sweep grid
+  without refinement, never monitored (informational), not truncation-checked: they move and
+  vanish with n (the paper stage's 3215 Hz mode below 500 rad/s; a planetary stage's sun-planet
+  modes over its whole range);
 - **instability** zones: where the exact Floquet multipliers show growth, |mu| > 1
   (:mod:`.regions`; candidates from the Hill basis above its noise floor);
 - **principal** parametric regions 2 w_j = k Omega of a damped system, stable, with the margin
@@ -26,11 +33,12 @@ from scipy.optimize import minimize_scalar
 from ..core.continuation import ContinuationTracker, SweepResult
 from ..errors import SettingsError
 from ..units import TWO_PI
-from .regions import EDGE_RTOL, instability_zones, order_check, principal_zones
+from .regions import (EDGE_RTOL, instability_zones, narrow_principal_zones, order_check,
+                      principal_zones)
 from .settings import ZoneSettings
 from .zone_data import ZONE_KINDS, Zone, ZoneMap, zone_key
 from .zone_sweep import (DirectSolver, ZoneSweep, driving_meshes, edge, harmonic_cause, intervals,
-                         lock_split, mesh_shares)
+                         mesh_shares)
 
 __all__ = ['Zone', 'ZoneMap', 'ZONE_KINDS', 'build_zone_map', 'zone_key', 'TRUNCATION_DN']
 
@@ -69,8 +77,9 @@ def build_zone_map(reduction, settings: ZoneSettings, model_hash: str = '',
     res: SweepResult = ContinuationTracker(reduction, n).sweep(grid, progress=progress,
                                                                 desc='zone map')
     sweep = ZoneSweep(res, DirectSolver(reduction, n), grid, settings, reduction)
-    zones = (instability_zones(sweep) + principal_zones(sweep) + _parametric_zones(sweep)
-             + _forced_zones(sweep))
+    zones = instability_zones(sweep) + principal_zones(sweep)
+    zones += (narrow_principal_zones(sweep, zones) + _parametric_zones(sweep)
+              + _forced_zones(sweep))
     _truncation_check(sweep, zones)
     _name_meshes(sweep, zones)
     zones.sort(key=lambda z: (z.omega_worst_rad_s, z.mode, ZONE_KINDS.index(z.kind)))
@@ -88,8 +97,9 @@ def _parametric_zones(sw: ZoneSweep) -> list:
         for k in [kk for kk in range(-s.zone_k_max, s.zone_k_max + 1) if kk != 0]:
             y = np.log(sw.res.nf[:, j, n + k])
             for i0, i1 in _candidates(y, thr):
-                z = _parametric_zone(sw, j, k, y, i0, i1, thr)
-                if z is None or any(o.kind == 'parametric' and o.mode == j + 1
+                z = (_modulation_zone(sw, j, k, y, i0, i1, thr)
+                     or _parametric_zone(sw, j, k, y, i0, i1, thr))
+                if z is None or any(o.kind == z.kind and o.mode == j + 1
                                     and o.harmonic == k and o.contains(z.omega_worst_rad_s)
                                     for o in zones):
                     continue
@@ -104,6 +114,28 @@ def _candidates(y: np.ndarray, thr: float) -> list:
         if y[i] <= y[i - 1] and y[i] <= y[i + 1] and thr <= y[i] < thr + np.log(1.3):
             cand.append((i, i))
     return cand
+
+
+def _modulation_zone(sw: ZoneSweep, j: int, k: int, y, i0: int, i1: int, thr: float):
+    """The grid run i0..i1 as a modulation zone when w_j + k Omega meets no family at the
+    run's grid minimum (the sweep's eigenvalues there), else None (a parametric candidate)."""
+    i_best = i0 + int(np.argmin(y[i0:i1 + 1]))
+    om = float(sw.grid[i_best])
+    cause, partner = harmonic_cause(j, k, om, sw.res.eigenvalues[i_best], sw.ref, sw.elastic)
+    if partner is not None or y[i_best] >= thr:
+        return None
+    grid, last = sw.grid, len(sw.grid) - 1
+
+    def cross(a, b):                 # linear in ln NF between the grid points a, b
+        t = (y[a] - thr) / (y[a] - y[b]) if y[a] != y[b] else 0.5
+        return float(grid[a] + t * (grid[b] - grid[a]))
+    lo = float(grid[0]) if i0 == 0 else cross(i0 - 1, i0)
+    hi = float(grid[-1]) if i1 == last else cross(i1, i1 + 1)
+    return Zone('modulation', j + 1, k, lo, hi, om, cause.replace(
+        'parametric modulation, no family coincidence',
+        'frequency modulation, no family coincidence'), nf_min=float(np.exp(y[i_best])),
+        mode_hz=float(sw.ref[j]), converged=False,
+        check='from the sweep grid (modulation: not refined, never monitored)')
 
 
 def _parametric_zone(sw: ZoneSweep, j: int, k: int, y, i0: int, i1: int, thr: float):
@@ -191,8 +223,12 @@ def _recheck(sw: ZoneSweep, fine: DirectSolver, z: Zone) -> tuple[float, bool]:
         def f(w):
             return float(np.log(fine.basis(w).nf[j, n2 + z.harmonic])) - thr
     else:
-        def f(w):
-            return lock_split(fine.basis(w).eigenvalues, j) - float(sw.hill_floor(w))
+        lam_j = sw.res.eigenvalues[:, j]
+
+        def f(w):                       # the pair alone: a sparse solve near it at n + dn
+            guess = np.interp(w, sw.grid, lam_j.real) + 1j * np.interp(w, sw.grid, lam_j.imag)
+            a, b = fine.pair_near(w, j, guess, z.harmonic)
+            return abs(a.real - b.real) - float(sw.hill_floor(w))
     sign = -1.0 if z.kind == 'parametric' else 1.0      # "inside" is f < 0 or f > 0
     if sign * f(z.omega_worst_rad_s) <= 0:
         return float('inf'), False
@@ -200,12 +236,13 @@ def _recheck(sw: ZoneSweep, fine: DirectSolver, z: Zone) -> tuple[float, bool]:
     for e_old in (z.omega_lo_rad_s, z.omega_hi_rad_s):
         if e_old in (sw.grid[0], sw.grid[-1]):
             continue                                   # the map's range cuts the zone
-        # the edge must stay within EDGE_RTOL: a bracket that wide decides it
-        # (the sign change inside the bracket is the test; its root is not needed)
-        a, b = e_old * (1 - EDGE_RTOL), e_old * (1 + EDGE_RTOL)
-        if f(a) * f(b) > 0:
+        # the edge must stay within EDGE_RTOL: a bracket that wide decides it (the sign
+        # change inside the bracket is the test; its root is not needed), narrower for a
+        # zone narrower than that (a bracket spanning the zone has no sign change)
+        half = min(EDGE_RTOL * e_old, 0.25 * (z.omega_hi_rad_s - z.omega_lo_rad_s))
+        if f(e_old - half) * f(e_old + half) > 0:
             return float('inf'), True                  # moved by more than EDGE_RTOL
-        shift = max(shift, EDGE_RTOL * e_old)
+        shift = max(shift, half)
     return shift, True
 
 

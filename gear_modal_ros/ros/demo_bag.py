@@ -8,7 +8,8 @@ coincidence (~1252 rad/s), nominal operation at 1357.59 rad/s, and a shutdown. P
 - ``/rotor_speed`` std_msgs/Float64, wheel-shaft speed in rpm (primary), and
 - ``/generator/joint_states`` sensor_msgs/JointState, joint ``pinion_shaft``, rad/s,
 
-both with 0.2 % measurement noise at ``rate_hz``.
+both with 0.2 % measurement noise at ``rate_hz``. :func:`write_drivetrain_bag` writes the GRC
+750 kW drivetrain's run (one rotor-speed topic, a zone of each stage on the way).
 """
 from __future__ import annotations
 
@@ -68,6 +69,41 @@ def write_demo_bag(directory, duration_s: float = 240.0, rate_hz: float = 20.0,
             counts['/rotor_speed'] += 1
             counts['/generator/joint_states'] += 1
     return counts
+
+
+def rotor_profile(t: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Rotor speed (t) in rad/s of the GRC drivetrain demo (total 250 s): a start-up with a
+    slow pass through the planetary stage's principal tongue 2 w3 = Omega_p (rotor 0.599
+    rad/s), ramps through the high-speed stage's 1 x mesh = 207 Hz (0.71..0.74) and the
+    intermediate stage's 3 x mesh = 207 Hz (0.91..0.95) forced coincidences and the
+    high-speed stage's principal tongue 2 w5 = Omega_hs (1.453), rated speed (2.314 rad/s,
+    22.1 rpm) with gusts, and a shutdown."""
+    rng = np.random.default_rng(seed)
+    knots_t = [0, 20, 60, 90, 120, 160, 220, 250]
+    knots_w = [0.0, 0.5, 0.66, 1.0, 1.5, 2.314, 2.314, 0.3]
+    w = np.interp(t, knots_t, knots_w)
+    n = len(t)
+    g = np.convolve(rng.standard_normal(n + 400), np.hanning(401) / np.hanning(401).sum(),
+                    mode='valid')[:n]
+    g = g / max(np.abs(g).max(), 1e-9)
+    amp = np.where((t > 160) & (t < 220), 0.03, 0.002)       # gusts at rated speed
+    return np.maximum(w + amp * g * (w > 0.2), 0.0)
+
+
+def write_drivetrain_bag(directory, duration_s: float = 250.0, rate_hz: float = 20.0,
+                         start_ns: int = 1_700_000_000_000_000_000, seed: int = 0) -> dict:
+    """Write the GRC drivetrain demo run (:func:`rotor_profile`) to a new bag directory:
+    ``/rotor_speed`` std_msgs/Float64 in rotor rpm with 0.2 % measurement noise (the one
+    speed topic of ``config/grc750_monitor.yaml``); returns the messages per topic."""
+    rng = np.random.default_rng(seed + 1)
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    rotor = rotor_profile(t, seed)
+    with BagWriter(directory) as bag:
+        for ti, wr in zip(t, rotor):
+            rpm = wr * RPM_PER_RAD_S * (1 + 0.002 * rng.standard_normal())
+            bag.write('/rotor_speed', 'std_msgs/msg/Float64', serialize_message(Float64(
+                data=float(rpm))), start_ns + int(round(ti * 1e9)), reliable=False)
+    return {'/rotor_speed': len(t)}
 
 
 #: the demo fleet: turbine -> (speed scale, seeds of its bags); T02 runs ~1 % slower (its dwell

@@ -22,7 +22,7 @@ from ..monitor.sources import SpeedSource
 LEVEL_BYTES = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN,
                Level.ERROR: DiagnosticStatus.ERROR, Level.STALE: DiagnosticStatus.STALE}
 RECORD_KEYS = ('level_name', 'mode_frequency_hz', 'damping_ratio', 'zone_kind', 'harmonic',
-               'cause', 'nf_now', 'nf_min_in_zone', 'zone_lo_rad_s', 'zone_hi_rad_s',
+               'cause', 'stage', 'nf_now', 'nf_min_in_zone', 'zone_lo_rad_s', 'zone_hi_rad_s',
                'zone_lo_rpm', 'zone_hi_rpm', 'omega_rad_s', 'shaft_rpm', 'margin_rad_s',
                'margin_pct', 'rate_rad_s2', 'rate_sigma_rad_s2', 'time_to_entry_s',
                'growth_rate_per_s', 'stability_margin', 'eigenvalue_error_per_s',
@@ -130,14 +130,23 @@ def _array(data: np.ndarray, labels) -> Float64MultiArray:
 
 
 def eigenvalue_array(basis) -> Float64MultiArray:
-    """Basis eigenvalues as [mode][re_per_s, im_rad_s]."""
+    """Basis eigenvalues as [mode][re_per_s, im_rad_s]; a drivetrain's as
+    [stage][mode][re_per_s, im_rad_s], the stage dimension labelled with the stage names."""
     lam = basis.eigenvalues
-    return _array(np.stack([lam.real, lam.imag], axis=1), ('mode', 're_per_s,im_rad_s'))
+    data = np.stack([lam.real, lam.imag], axis=-1)
+    return _array(data, _stage_labels(basis) + ('mode', 're_per_s,im_rad_s'))
 
 
 def nf_array(basis) -> Float64MultiArray:
-    """NF_(j,k) as [mode][harmonic k = -n..n] (inf for the rigid pair's k != 0)."""
-    return _array(basis.nf, ('mode', f'harmonic_k{-basis.n:+d}..{basis.n:+d}'))
+    """NF_(j,k) as [mode][harmonic k = -n..n] (inf for the rigid pair's k != 0); a
+    drivetrain's as [stage][mode][harmonic], k of each stage's own mesh frequency."""
+    return _array(basis.nf, _stage_labels(basis)
+                  + ('mode', f'harmonic_k{-basis.n:+d}..{basis.n:+d}'))
+
+
+def _stage_labels(basis) -> tuple:
+    stages = getattr(basis, 'stages', None)
+    return () if stages is None else ('stage:' + ','.join(stages),)
 
 
 def mesh_frequency(omega_rad_s: float) -> Float64:

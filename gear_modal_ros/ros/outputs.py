@@ -287,13 +287,14 @@ def log_build(rr, build: MonitorBuild) -> None:
     from ..core.basis import solve_basis
     zmap, model = build.zone_map, build.model
     pred = build.settings.prediction
-    # mesh teeth per shaft revolution (``mesh_teeth`` also covers meshes given by coupling)
-    teeth = model.mesh_teeth
-    rr.log_zones(zmap, rpm_per_mesh_rad_s(teeth), pred.monitored_range(zmap.omega_range),
-                 nf_error=pred.nf_error)
+    # Omega per unit speed of the measured shaft (a drivetrain: the first stage's Omega)
+    rr.log_zones(zmap, rpm_per_mesh_rad_s(model.omega_per_speed),
+                 pred.monitored_range(zmap.omega_range), nf_error=pred.nf_error)
     lo, hi = zmap.omega_range
     omega = model.nominal_mesh_frequency_rad_s or 0.5 * (lo + hi)
-    rr.log_mode_shapes(solve_basis(model.system().elastic(), zmap.settings.harmonics, omega),
+    # a drivetrain's shapes from its first stage's analysis (the stages share the mean modes)
+    first = model.stage_model(model.stages[0]) if model.is_drivetrain else model
+    rr.log_mode_shapes(solve_basis(first.system().elastic(), zmap.settings.harmonics, omega),
                        model.dof_names)
 
 
@@ -340,7 +341,8 @@ def open_outputs(settings: MonitorSettings, node_name: str, run_name: str, first
             from ..io.rerun_log import RerunLogger
             rr = RerunLogger(run_dir / f'{run_name}.rrd', first.zone_map.modes,
                              connect_url=o.rerun_connect or None, rotate_s=o.rerun_rotate_s,
-                             flush_timeout_s=0.0 if live else 5.0)
+                             flush_timeout_s=0.0 if live else 5.0,
+                             stages=first.model.stages)
             log_build(rr, first)
     except Exception as exc:  # noqa: BLE001 - no viewer log is not a reason to stop
         errors.append(f'Rerun logging disabled: {exc}')

@@ -18,6 +18,7 @@ import pytest
 from gear_modal_ros.core.continuation import ContinuationTracker
 from gear_modal_ros.io.rerun_log import CampbellAxes, RerunLogger
 from gear_modal_ros.monitor.levels import START, Level
+from gear_modal_ros.monitor.zone_data import Zone
 
 RERUN = Path(sys.executable).parent / 'rerun'
 T0 = 1_700_000_000 * 10**9
@@ -37,10 +38,7 @@ def bases(paper_reduction):
 
 def _zone(kind, mode, k, lo, hi, cause, nf_min=float('nan')):
     hz = {3: 399.0, 5: 585.0, 7: 3216.0}[mode]
-    return SimpleNamespace(kind=kind, mode=mode, harmonic=k, omega_lo_rad_s=lo,
-                           omega_hi_rad_s=hi, omega_worst_rad_s=0.5 * (lo + hi), cause=cause,
-                           nf_min=nf_min, growth_rate_per_s=float('nan'), mode_hz=hz,
-                           label=f'mode {mode} ({hz:.0f} Hz)')
+    return Zone(kind, mode, k, lo, hi, 0.5 * (lo + hi), cause, nf_min=nf_min, mode_hz=hz)
 
 
 @pytest.fixture(scope='module')

@@ -1,0 +1,60 @@
+"""The live node monitors the whole GRC 750 kW drivetrain from one speed topic over DDS."""
+import time
+
+import numpy as np
+
+from live_node import LiveNode
+from rosbag_check import level_of, rosbags_messages
+
+STAGES = ('planetary', 'intermediate', 'high_speed')
+
+
+def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
+    """A rotor-speed ramp 0.57 -> 0.96 rad/s (planetary Omega 56..95 rad/s) passes the
+    planetary stage's principal tongue 2 w3 = Omega_p (59.3 rad/s), the high-speed stage's
+    1 x mesh = 207 Hz (70.5..73.4) and the intermediate stage's 3 x mesh = 207 Hz
+    (90.0..93.6): each stage's zone raises a WARN (or worse) named with its stage, and the
+    eigenvalue topic carries one row per stage."""
+    extra = {'model_file': 'grc750_drivetrain.yaml', 'harmonics': 10,
+             'speed_ratios': [1.0], 'speed_units': ['rad/s'],
+             'zone_min_rad_s': 55.0, 'zone_max_rad_s': 100.0, 'zone_step_rad_s': 2.0,
+             'monitored_min_rad_s': 55.0, 'monitored_max_rad_s': 100.0,
+             'max_mesh_frequency_rad_s': 400.0, 'max_accel_rad_s2': 100.0,
+             'alarm_deadband_rad_s': 0.5, 'alarm_deadband_frac': 0.005,
+             'omega_deadband_rad_s': 0.5, 'hardware_id': 'grc750'}
+    live = LiveNode(tmp_path, tmp_path / 'out', 31, extra=extra)
+    try:
+        rotor = np.linspace(0.57, 0.96, 800)            # 16 s at 50 Hz
+        live.send(rotor, dt=0.02)
+        time.sleep(1.0)
+    finally:
+        live.close()
+    warned = {}
+    for m in live.diags:
+        for s in m.status:
+            kv = {v.key: v.value for v in s.values}
+            if level_of(s) >= 1 and kv.get('stage') in STAGES and \
+                    kv.get('zone_kind') != 'modulation' and 'mode' in s.name:
+                warned.setdefault(kv['stage'], set()).add((s.name.split(': ')[1],
+                                                            kv['zone_kind'], kv['harmonic']))
+    assert set(warned) == set(STAGES), (warned, open(live.log.name).read()[-3000:])
+    assert ('mode 3 (5 Hz)', 'principal', '1') in warned['planetary']
+    assert ('mode 5 (207 Hz)', 'forced', '1') in warned['high_speed']
+    assert ('mode 5 (207 Hz)', 'forced', '3') in warned['intermediate']
+    causes = {kv.value for m in live.diags for s in m.status for kv in s.values
+              if kv.key == 'cause' and kv.value}
+    assert any(c.startswith('planetary stage: 2 w3 = Omega') for c in causes)
+    assert all(s.hardware_id == 'grc750' for s in live.diags[-1].status)
+    # the recorded basis: [stage][mode][re, im], each stage at its own Omega_s
+    bag = next((tmp_path / 'out').glob('gear_modal_*')) / 'bag'
+    msgs, _ = rosbags_messages(bag)
+    topic = next(t for t in msgs if t.endswith('/basis_eigenvalues'))
+    _, last = msgs[topic][-1]
+    dims = last.layout.dim
+    assert dims[0].label == 'stage:' + ','.join(STAGES) and dims[0].size == 3
+    lam = np.asarray(last.data).reshape([d.size for d in dims])
+    mesh = [m.data for _, m in msgs[next(t for t in msgs if t.endswith('/mesh_frequency'))]]
+    assert 55.0 < mesh[-1] < 96.0
+    # the stages share the modes: the 207 Hz mode's frequency within 1 % in all three
+    f5 = np.abs(lam[:, 4, 1]) / (2 * np.pi)
+    assert np.all(np.abs(f5 - 207.0) < 3.0), f5
