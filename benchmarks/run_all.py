@@ -312,11 +312,13 @@ def drivetrain(seconds: float):
               f'{t_dense / t_inc:5.1f}x  ({inc}/{steps} incremental)')
     print(f'   one drivetrain update (all stages): dense {tot_d * 1e3:.1f} ms, incremental '
           f'{tot_i * 1e3:.1f} ms ({tot_d / tot_i:.1f}x)')
+    two_frequency(model, om)
     live = LiveNode({'model_file': 'grc750_drivetrain.yaml', 'speed_ratios': [1.0],
                      'zone_step_rad_s': 2.0, 'monitored_min_rad_s': 49.5,
                      'monitored_max_rad_s': 257.4, 'max_mesh_frequency_rad_s': 400.0,
                      'max_accel_rad_s2': 100.0, 'omega_deadband_rad_s': 0.5,
-                     'diagnostics_period_s': 0.01})
+                     'diagnostics_period_s': 0.01,
+                     'cross_stage_pairs': ['intermediate:high_speed'], 'lattice_harmonics': 3})
     try:
         live.diags.clear()
         sent = live.publish_for(seconds, 100.0, lambda t: 2.0 + 0.3 * np.sin(0.1 * t)
@@ -324,11 +326,39 @@ def drivetrain(seconds: float):
         time.sleep(1.0)
         a = np.array([(now - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
                       * 1e-6 for now, m in live.diags])
-        print(f'   node, 100 Hz rotor speed for {seconds:g} s: sent {sent}, received '
+        print(f'   node with the intermediate x high-speed lattice (|k| <= 3) beside the stages, '
+              f'100 Hz rotor speed for {seconds:g} s: sent {sent}, received '
               f'{len(a)} diagnostics; latency median {np.median(a):.2f} ms, p99 '
               f'{np.percentile(a, 99):.2f} ms, max {a.max():.1f} ms')
     finally:
         live.close()
+
+
+def two_frequency(model, om_p: float):
+    """The intermediate/high-speed pair on the lattice |k1|, |k2| <= 3 (size 980): dense,
+    seeded and incremental updates at rated speed."""
+    from gear_modal_ros.core.lattice import LatticeTracker, StagePair
+    sc = model.stage_scales()
+    c = sc['intermediate']
+    pair = StagePair(model.stage_model('intermediate').system().elastic(),
+                     model.stage_model('high_speed').system().elastic(), 3, 3,
+                     sc['high_speed'] / c)
+    om = om_p * c
+    t_dense, _ = timed(lambda: LatticeTracker(pair, anchor='dense').update(om), 1)
+    t_seed, _ = timed(lambda: LatticeTracker(pair).update(om), 2)
+    tr = LatticeTracker(pair)
+    tr.update(om)
+    ts = []
+    for w in om + 0.05 * c * np.arange(1, 61):
+        t = time.perf_counter()
+        tr.update(w)
+        ts.append(time.perf_counter() - t)
+    t_inc = float(np.median(ts))
+    print(f'   two-frequency (intermediate x high-speed, |k1|, |k2| <= 3, size '
+          f'{2 * pair.reduction1.n_elastic * len(pair.points)}): dense anchor '
+          f'{t_dense * 1e3:.0f} ms, seeded anchor {t_seed * 1e3:.0f} ms, incremental '
+          f'{t_inc * 1e3:.1f} ms median ({np.percentile(ts, 99) * 1e3:.1f} ms p99), '
+          f'{t_dense / t_inc:.0f}x dense; paths {tr.stats}')
 
 
 def main():

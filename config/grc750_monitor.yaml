@@ -30,6 +30,10 @@ gear_modal_monitor:
     evaluate_period_s: 0.01
     basis_period_s: 0.1
     omega_deadband_rad_s: 0.5
+    # the two-frequency (lattice) basis of the adjacent parallel stages beside the per-stage
+    # ones: ~/cross_stage_nf and nf/cross/<pair> in the recording (no zones from it yet)
+    cross_stage_pairs: ["intermediate:high_speed"]
+    lattice_harmonics: 3
     monitored_min_rad_s: 49.5           # the rotor's operating range 0.5..2.6 rad/s
     monitored_max_rad_s: 257.4
     zone_min_rad_s: 0.0                 # 0: the model's operating range

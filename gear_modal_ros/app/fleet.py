@@ -143,6 +143,7 @@ def run_fleet(fleet_file, out_dir, workers: int = 2, address: str | None = None,
     t0 = time.perf_counter()
     bags = load_fleet(fleet_file)
     store = ResultStore(out_dir)
+    store.clear_partial()          # staging folders of an interrupted run: never results
     run = FleetRun(store.root, skipped=[b.key for b in bags if store.done(b.key)])
     todo = [b for b in bags if not store.done(b.key)]
     todo = list({b.key: b for b in todo}.values())          # a bag listed twice: once

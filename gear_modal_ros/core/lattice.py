@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import corrector
-from .basis import ModeReferences
+from .basis import ModeReferences, content_scores, select_basis
+from .hill import solve_dense
 from .quasiperiodic import lattice, solve_dense_2f
 
 __all__ = ['StagePair', 'LatticeBasis', 'LatticeOperator', 'LatticeTracker']
@@ -66,6 +67,13 @@ class StagePair:
         self.var2[2 * self.n2] = 0.0
         self.points = lattice(self.n1, self.n2)
         self.kappa = self.points[:, 0] + self.scale * self.points[:, 1]
+        gap = np.abs(self.kappa[:, None] - self.kappa[None, :]) + np.eye(len(self.kappa))
+        if gap.min() < 1e-9:
+            # k1 + c k2 = 0 inside the lattice: two points are one harmonic, the problem is
+            # periodic with a common period and belongs to the single-frequency method
+            raise ValueError(f'Omega2 / Omega1 = {self.scale:.12g} is commensurate within '
+                             f'|k1| <= {self.n1}, |k2| <= {self.n2}: use one periodic problem '
+                             'at the common frequency, or a smaller lattice')
         self.origin = int(np.flatnonzero((self.points == 0).all(axis=1))[0])
 
     def omegas(self, omega1_rad_s: float) -> tuple[float, float]:
@@ -186,25 +194,38 @@ def _lattice_coupling(points: np.ndarray, coeffs: list) -> np.ndarray:
 
 
 class LatticeTracker:
-    """Continuation of the lattice basis over Omega1: a dense anchor, then the compiled
-    corrector from the Taylor prediction (Eq. 20 with kappa) at every step; a label whose
-    correction does not converge, or lands farther than ``TRACK_FRAC`` of Omega1 from its
-    prediction, re-anchors the whole basis densely.
+    """Continuation of the lattice basis over Omega1: an anchor, then the compiled corrector
+    from the Taylor prediction (Eq. 20 with kappa) at every step; a label whose correction
+    does not converge, or lands farther than ``TRACK_FRAC`` of Omega1 from its prediction,
+    re-anchors the whole basis.
+
+    The anchor is seeded by default: stage 1's single-frequency basis (a dense solve of size
+    s (2 n1 + 1)) placed on the lattice row k2 = 0 and corrected on the lattice, i.e. the
+    basis continued from stage 2 at its mean stiffness (exact when stage 2 does not vary). The
+    dense anchor (all s L eigenpairs, the :func:`.basis.content_scores` rule at the origin)
+    is the check, and the fallback where a seed does not converge.
 
     Parameters
     ----------
     pair : StagePair
+    anchor : {'seeded', 'dense'}
     """
 
     TRACK_FRAC = 0.05
+    #: a corrected label must keep this share of its reference mode at the origin (0, 0): the
+    #: lattice spectrum is dense, and a converged eigenpair near the prediction may be another
+    #: family's member (then the basis re-anchors)
+    MIN_ORIGIN_SHARE = 0.25
 
-    def __init__(self, pair: StagePair):
-        self.pair = pair
+    def __init__(self, pair: StagePair, anchor: str = 'seeded'):
+        if anchor not in ('seeded', 'dense'):
+            raise ValueError(f"anchor {anchor!r}: 'seeded' or 'dense'")
+        self.pair, self.anchor = pair, anchor
         self.refs = ModeReferences.of(pair.reduction1)
         self.op = LatticeOperator(pair, self.refs)
         self.basis: LatticeBasis | None = None
         self._x = self._l = None                 # modal-frame vectors of the basis
-        self.stats = {'dense': 0, 'incremental': 0}
+        self.stats = {'dense': 0, 'seeded': 0, 'incremental': 0}
 
     @property
     def omega_rad_s(self) -> float | None:
@@ -222,11 +243,32 @@ class LatticeTracker:
         if b is not None and abs(om - b.omega_rad_s) <= 0.02 * om + 2.0:
             sigma = b.eigenvalues + b.derivative * (om - b.omega_rad_s)
             lam, x, l, res = self.op.correct(om, sigma, self._x)
-            if np.all(res < 1e-9) and np.all(np.abs(lam - sigma) <= self.TRACK_FRAC * om):
+            if (np.all(res < 1e-9) and np.all(np.abs(lam - sigma) <= self.TRACK_FRAC * om)
+                    and np.all(self._origin_share(x) >= self.MIN_ORIGIN_SHARE)):
                 self.stats['incremental'] += 1
                 return self._store(om, lam, x, l)
+        if self.anchor == 'seeded':
+            got = self._seeded(om)
+            if got is not None:
+                self.stats['seeded'] += 1
+                return got
         self.stats['dense'] += 1
         return self._anchor(om)
+
+    def _seeded(self, om: float) -> LatticeBasis | None:
+        """The anchor from stage 1's single-frequency basis on the row k2 = 0, or None if a
+        label's correction does not converge."""
+        pair = self.pair
+        spec = solve_dense(pair.reduction1.state_harmonics(2 * pair.n1), pair.n1, om,
+                           left=False)
+        sel = select_basis(spec, self.refs, scores=content_scores(spec, self.refs))
+        r = np.zeros((len(sel), len(pair.points), spec.right.shape[2]), dtype=complex)
+        r[:, np.flatnonzero(pair.points[:, 1] == 0)] = spec.right[sel]   # k1 = -n1..n1
+        x = r @ self.op.psi_inv.T
+        lam, x, l, res = self.op.correct(om, spec.eigenvalues[sel], x)
+        if not np.all(res < 1e-9):
+            return None
+        return self._store(om, lam, x, l)
 
     def _anchor(self, om: float) -> LatticeBasis:
         spec = self.pair.dense(om)
@@ -236,6 +278,12 @@ class LatticeTracker:
         x = r[sel] @ self.op.psi_inv.T                                      # modal frame
         lam, x, l, _ = self.op.correct(om, spec.eigenvalues[sel], x)        # left vectors too
         return self._store(om, lam, x, l)
+
+    def _origin_share(self, x) -> np.ndarray:
+        """(labels,) share of each label's own mode in the origin block of its modal-frame
+        vector (unit norm): the modal frame makes it |x_(j, 00, j)|^2."""
+        j = np.arange(x.shape[0])
+        return np.abs(x[j, self.pair.origin, j]) ** 2 / np.sum(np.abs(x) ** 2, axis=(1, 2))
 
     def _store(self, om, lam, x, l) -> LatticeBasis:
         k = self.op.kappa[None, :, None]

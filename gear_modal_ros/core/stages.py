@@ -10,7 +10,7 @@ periodic system per stage, exact when only that stage varies. :class:`StageTrack
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,11 +32,14 @@ class StageBases:
         Each stage's basis at its own Omega_s = scale_s Omega.
     scales : dict of str to float
         scale_s of each stage.
+    cross : dict of str to LatticeBasis
+        The two-frequency bases of stage pairs ``'a:b'`` at Omega_a = scale_a Omega.
     """
 
     omega_rad_s: float
     stages: dict
     scales: dict
+    cross: dict = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -77,14 +80,17 @@ class StageTrackers:
         scale_s = Omega_s / Omega (1 for the first stage).
     n : int
         Number of harmonics (>= 0), the same for every stage.
+    pairs : dict of str to LatticeTracker, optional
+        Two-frequency trackers of stage pairs ``'a:b'`` (Omega1 = Omega_a).
     """
 
-    def __init__(self, reductions: dict, scales: dict, n: int):
+    def __init__(self, reductions: dict, scales: dict, n: int, pairs: dict | None = None):
         if set(reductions) != set(scales):
             raise ValueError(f'stages {sorted(reductions)} and scales {sorted(scales)} differ')
         self.scales = {st: float(scales[st]) for st in reductions}
         self.trackers = {st: ContinuationTracker(r, n) for st, r in reductions.items()}
         self.n = int(n)
+        self.pairs = dict(pairs or {})
         self._omega: float | None = None
 
     @property
@@ -99,7 +105,7 @@ class StageTrackers:
 
     def reset(self):
         """Forget every stage's history (the next update anchors densely)."""
-        for t in self.trackers.values():
+        for t in list(self.trackers.values()) + list(self.pairs.values()):
             t.reset()
         self._omega = None
 
@@ -110,5 +116,7 @@ class StageTrackers:
             raise ValueError(f'mesh frequency {omega_rad_s!r} rad/s: must be positive and finite')
         out: dict[str, BasisSolution] = {st: t.update(om * self.scales[st])
                                          for st, t in self.trackers.items()}
+        cross = {p: t.update(om * self.scales[p.partition(':')[0]])
+                 for p, t in self.pairs.items()}
         self._omega = om
-        return StageBases(om, out, dict(self.scales))
+        return StageBases(om, out, dict(self.scales), cross)

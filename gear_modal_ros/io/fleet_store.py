@@ -222,6 +222,14 @@ class ResultStore:
         self.root = Path(root)
         (self.root / 'bags').mkdir(parents=True, exist_ok=True)
 
+    def clear_partial(self) -> int:
+        """Remove the staging folders of writes an interrupted run left (``.<key>.<pid>.tmp``,
+        never renamed into place: not results); returns how many."""
+        stale = list((self.root / 'bags').glob('.*.tmp'))
+        for d in stale:
+            shutil.rmtree(d, ignore_errors=True)
+        return len(stale)
+
     def folder(self, key: str) -> Path:
         return self.root / 'bags' / key
 

@@ -20,6 +20,8 @@ Temporal entities:
 
 - ``campbell/now`` the operating point: Omega and the modal frequencies now, coloured by each
   mode's level, at most every ``NOW_PERIOD_S`` of log time (moves with the time cursor);
+- ``nf/cross/<a:b>`` (with ``cross_stage_pairs``) log10 of the smallest two-frequency
+  NF_(j,k1,k2), k1 k2 != 0, per mode: the cross-stage members;
 - ``nf/worst`` log10 of the smallest NF_(j,k), 0 < |k| <= k_max, per mode; ``nf/mode_<j>``
   log10 NF_(j,k) per harmonic (``k=+2``); ``nf/thresholds`` log10 nf_warn and nf_error; for
   a drivetrain (per-stage analysis) ``nf/stage/<stage>`` the smallest per mode of that stage's
@@ -258,7 +260,7 @@ class RerunLogger:
     def __init__(self, path, modes, k_max: int = 3, connect_url: str | None = None,
                  application_id: str = 'gear_modal_ros', rotate_s: float = 3600.0,
                  flush_timeout_s: float = 0.0, nf_error: float = 0.3,
-                 write_footer: bool | None = None, stages=()):
+                 write_footer: bool | None = None, stages=(), pairs=()):
         _quiet_footer_warning()
         import rerun as rr
         self.rr = rr
@@ -266,6 +268,7 @@ class RerunLogger:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.modes = list(modes)
         self.stages = list(stages) if len(stages) > 1 else []   # a drivetrain's stages
+        self.pairs = list(pairs)                                  # its cross-stage pairs
         self.k_max = k_max
         self.nf_error = float(nf_error)
         self.nf_warn = 1.0
@@ -305,7 +308,8 @@ class RerunLogger:
         sinks = [rr.FileSink(str(path), write_footer=self.write_footer)]
         if self.connect_url:                 # tee: the file keeps everything the viewer sees
             sinks.append(rr.GrpcSink(self.connect_url))
-        self.rec.set_sinks(*sinks, default_blueprint=blueprint(self.modes, self.k_max, self.stages))
+        self.rec.set_sinks(*sinks, default_blueprint=blueprint(self.modes, self.k_max, self.stages,
+                                                               self.pairs))
         self.paths.append(path)
         for entity, archetypes in self._static.items():
             self.rec.log(entity, *archetypes, static=True)
@@ -535,6 +539,9 @@ class RerunLogger:
         self._log_static('nf/thresholds', rr.SeriesLines(
             names=[f'warn NF {self.nf_warn:g}', f'error NF {self.nf_error:g}'],
             colors=[_LEVEL_COLORS[Level.WARN], _LEVEL_COLORS[Level.ERROR]], widths=1.0))
+        for p in self.pairs:
+            self._log_static(f'nf/cross/{p}', rr.SeriesLines(
+                names=names, colors=[mode_color(i) for i in range(len(names))], widths=1.5))
         for st in self.stages:
             self._log_static(f'nf/stage/{st}', rr.SeriesLines(
                 names=names, colors=[mode_color(i) for i in range(len(names))], widths=1.5))
@@ -578,6 +585,9 @@ class RerunLogger:
         for i, st in enumerate(self.stages):
             self.rec.log(f'nf/stage/{st}', rr.Scalars(lg[i].min(axis=1)))
         self.rec.log('nf/worst', rr.Scalars(lg.min(axis=(0, 2))))
+        for pair, b in getattr(basis, 'cross', {}).items():
+            rigid = len(basis.reference_hz) - b.nf.shape[0]     # lattice: elastic labels
+            self.rec.log(f'nf/cross/{pair}', rr.Scalars(_cross_worst(b, idx - rigid)))
         if self._due('thresholds', t_ns, self.THRESHOLD_PERIOD_S):
             self.rec.log('nf/thresholds', rr.Scalars(np.log10([self.nf_warn, self.nf_error])))
         if self.axes is not None and self._due('now', t_ns, self.NOW_PERIOD_S):
@@ -758,6 +768,14 @@ def _shape_bounds(n_modes: int):
                               y_range=(-0.7 * SHAPE_ROW, SHAPE_ROW * (n_modes - 0.1)))
 
 
+def _cross_worst(lattice_basis, idx) -> np.ndarray:
+    """log10 of the smallest NF_(j,k1,k2) with k1 k2 != 0 (the cross-stage members) of the
+    elastic labels ``idx`` (0-based)."""
+    nf, pts = lattice_basis.nf, lattice_basis.points
+    cross = (pts[:, 0] != 0) & (pts[:, 1] != 0)
+    return np.log10(np.clip(nf[np.asarray(idx)][:, cross].min(axis=1), *NF_CLIP))
+
+
 def _order_specs(orders, scales=None) -> list:
     """(multiple of Omega, label) of each mesh-order line: k Omega, or for a drivetrain
     k Omega_s = k scale_s Omega of every stage (labelled with the stage)."""
@@ -777,7 +795,25 @@ def _stage_short(stage: str) -> str:
     return stage.replace('_', ' ')
 
 
-def blueprint(modes, k_max: int = 3, stages=()):
+def _nf_tabs(modes, k_max, stages, pairs, whole, x_all) -> list:
+    """The NF views: the worst per mode, per stage, per cross-stage pair, per mode."""
+    import rerun.blueprint as rrb
+    nf_axis = rrb.ScalarAxis(range=(-2.0, 4.0))       # legend in the empty top left
+
+    def view(contents, name):
+        return rrb.TimeSeriesView(origin='/nf', contents=[contents, '/nf/thresholds'], name=name,
+                                  plot_legend=rrb.PlotLegend('LeftTop'), axis_y=nf_axis,
+                                  time_ranges=whole, axis_x=x_all)
+    return ([view('/nf/worst', f'log10 NF per mode, worst harmonic 0 < |k| <= {k_max} (below '
+                  'the warn line: in a zone)')]
+            + [view(f'/nf/stage/{st}', f'log10 NF per mode, {_stage_short(st)} stage')
+               for st in stages]
+            + [view(f'/nf/cross/{p}', f'log10 NF per mode, cross-stage {p.replace(":", " x ")} '
+                    '(k1 k2 != 0)') for p in pairs]
+            + [view(f'/nf/mode_{j}', f'log10 NF mode {j}') for j in modes])
+
+
+def blueprint(modes, k_max: int = 3, stages=(), pairs=()):
     """The default blueprint: Campbell diagram, NF and speed over the whole run, zone tables,
     warnings, mode shapes.
 
@@ -790,6 +826,9 @@ def blueprint(modes, k_max: int = 3, stages=()):
     stages : list of str
         A drivetrain's stages (one NF tab each: the worst NF per mode of that stage's
         harmonics); empty for one stage.
+    pairs : list of str
+        Cross-stage pairs ``a:b`` (one NF tab each: the worst two-frequency NF per mode over
+        the lattice points with k1 k2 != 0).
     """
     import rerun as rr
     import rerun.blueprint as rrb
@@ -799,23 +838,7 @@ def blueprint(modes, k_max: int = 3, stages=()):
     x_all = rrb.TimeAxis(view_range=rr.TimeRange(start=inf, end=inf))
     x_range, y_range = CampbellAxes.bounds()
     bounds = rrb.VisualBounds2D(x_range=x_range, y_range=y_range)
-    nf_axis = rrb.ScalarAxis(range=(-2.0, 4.0))       # legend in the empty top left
-    nf_tabs = [rrb.TimeSeriesView(origin='/nf', contents=['/nf/worst', '/nf/thresholds'],
-                                  name='log10 NF per mode, worst harmonic 0 < |k| <= '
-                                  f'{k_max} (below the warn line: in a zone)',
-                                  plot_legend=rrb.PlotLegend('LeftTop'),
-                                  axis_y=nf_axis, time_ranges=whole,
-                                  axis_x=x_all)]
-    nf_tabs += [rrb.TimeSeriesView(origin='/nf', contents=[f'/nf/stage/{st}', '/nf/thresholds'],
-                                   name=f'log10 NF per mode, {_stage_short(st)} stage',
-                                   plot_legend=rrb.PlotLegend('LeftTop'), axis_y=nf_axis,
-                                   time_ranges=whole, axis_x=x_all)
-                for st in stages]
-    nf_tabs += [rrb.TimeSeriesView(origin='/nf', contents=[f'/nf/mode_{j}', '/nf/thresholds'],
-                                   name=f'log10 NF mode {j}', axis_y=nf_axis, time_ranges=whole,
-                                   plot_legend=rrb.PlotLegend('LeftTop'),
-                                  axis_x=x_all)
-                for j in modes]
+    nf_tabs = _nf_tabs(modes, k_max, stages, pairs, whole, x_all)
     campbell = rrb.Spatial2DView(origin='/campbell', name='Campbell diagram (x: mesh frequency '
                                  'Omega, y: frequency, log; bands: zones; white line: now)',
                                  visual_bounds=bounds, background=(12, 12, 16))

@@ -144,6 +144,17 @@ def nf_array(basis) -> Float64MultiArray:
                   + ('mode', f'harmonic_k{-basis.n:+d}..{basis.n:+d}'))
 
 
+def cross_nf_array(basis) -> Float64MultiArray:
+    """A drivetrain's two-frequency NF_(j,k1,k2) as [pair][mode][lattice point], the pair
+    dimension labelled ``pair:a:b,...`` and the points ``k1k2:<k1>/<k2>,...`` (elastic modes
+    only, in label order after the rigid pair)."""
+    cross = basis.cross
+    first = next(iter(cross.values()))
+    pts = ','.join(f'{k1}/{k2}' for k1, k2 in first.points)
+    return _array(np.stack([b.nf for b in cross.values()]),
+                  ('pair:' + ','.join(cross), 'elastic_mode', f'k1k2:{pts}'))
+
+
 def _stage_labels(basis) -> tuple:
     stages = getattr(basis, 'stages', None)
     return () if stages is None else ('stage:' + ','.join(stages),)

@@ -150,7 +150,8 @@ class GearModalMonitor(LifecycleNode):
                   'warnings': (rm.DiagnosticArray, '~/resonance_warnings'),
                   'eigenvalues': (rm.Float64MultiArray, '~/basis_eigenvalues'),
                   'nf': (rm.Float64MultiArray, '~/normalization_factors'),
-                  'mesh': (rm.Float64, '~/mesh_frequency')}
+                  'mesh': (rm.Float64, '~/mesh_frequency'),
+                  'cross_nf': (rm.Float64MultiArray, '~/cross_stage_nf')}
         # no QoS event handlers: rclpy's defaults (an "incompatible QoS" log line) are two
         # waitables per publisher that the executor walks in Python for every input sample;
         # at 1 kHz they took a quarter of the GIL from the worker (measured with py-spy)

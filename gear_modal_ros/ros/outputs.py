@@ -88,6 +88,7 @@ class MonitorOutputs:
             'eigenvalues': (f'{base}/basis_eigenvalues', ARRAY_TYPE, True),
             'nf': (f'{base}/normalization_factors', ARRAY_TYPE, True),
             'mesh': (f'{base}/mesh_frequency', FLOAT_TYPE, True),
+            'cross_nf': (f'{base}/cross_stage_nf', ARRAY_TYPE, True),
         }
         self._last_diag_ns: int | None = None
         self._t_ns = 0                  # newest sample time seen: dates session events
@@ -211,6 +212,8 @@ class MonitorOutputs:
         self._emit('eigenvalues', rm.eigenvalue_array(basis), t_ns)
         self._emit('nf', rm.nf_array(basis), t_ns)
         self._emit('mesh', rm.mesh_frequency(basis.omega_rad_s), t_ns)
+        if getattr(basis, 'cross', None):
+            self._emit('cross_nf', rm.cross_nf_array(basis), t_ns)
         if self.rerun is not None:
             self._rerun(lambda rr=self.rerun: rr.log_basis(t_ns, basis))
 
@@ -342,7 +345,8 @@ def open_outputs(settings: MonitorSettings, node_name: str, run_name: str, first
             rr = RerunLogger(run_dir / f'{run_name}.rrd', first.zone_map.modes,
                              connect_url=o.rerun_connect or None, rotate_s=o.rerun_rotate_s,
                              flush_timeout_s=0.0 if live else 5.0,
-                             stages=first.model.stages)
+                             stages=first.model.stages,
+                             pairs=first.settings.session.pairs())
             log_build(rr, first)
     except Exception as exc:  # noqa: BLE001 - no viewer log is not a reason to stop
         errors.append(f'Rerun logging disabled: {exc}')

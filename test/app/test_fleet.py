@@ -116,7 +116,10 @@ def test_fleet_on_ray_equals_serial_retries_and_resumes(fleet):
         addrs = _listening(set(_descendants(proc.pid)) | {proc.pid})
         assert addrs and all(a.startswith(('127.0.0.1:', '[::ffff:127.0.0.1]:')) for a in addrs)
         os.kill(worker, signal.SIGKILL)                  # lost mid-task: Ray runs it again
-        done = lambda: len(list((out / 'bags').glob('*/done.json')))   # noqa: E731
+        # stored results only: a staging folder (.<key>.<pid>.tmp) has its done.json before
+        # it is renamed into place, and pathlib's '*' matches hidden names
+        done = lambda: len([p for p in (out / 'bags').glob('*/done.json')  # noqa: E731
+                            if not p.parent.name.startswith('.')])
         _wait(lambda: done() >= 3, 300, 'three bags stored')
         proc.send_signal(signal.SIGTERM)                 # interrupted midway
         first, _ = proc.communicate(timeout=60)
@@ -135,6 +138,7 @@ def test_fleet_on_ray_equals_serial_retries_and_resumes(fleet):
     assert (f'{len(bags) - n_first} bags replayed, {n_first} already done (skipped), '
             '1 failed') in again.stdout, again.stdout
     assert 'failed: T03' in again.stdout and 'not an MCAP file' in again.stdout
+    assert not list((out / 'bags').glob('.*.tmp'))     # the interrupted writes cleared
     store = ResultStore(out)
     for b in bags:                                     # bag for bag, every table, every field
         assert _tables(store, b.key) == _tables(serial, b.key), b.path

@@ -20,9 +20,9 @@ TWO_STAGES = {'name': 'two stages', 'dofs': [
     'meshes': [
         {'name': 'one', 'stage': 'one', 'wheel': {'dof': 'a', 'teeth': 80, 'base_radius_m': 0.2},
          'pinion': {'dof': 'b', 'teeth': 20, 'base_radius_m': 0.05},
-         'stiffness': {'kind': 'rectangular', 'low_N_per_m': 4e8, 'high_N_per_m': 6e8,
-                       'contact_ratio': 1.5}},
-        {'name': 'two', 'stage': 'two', 'wheel': {'dof': 'c', 'teeth': 60,
+         'stiffness': {'kind': 'fourier', 'mean_N_per_m': 5.0e8,
+                       'harmonics_N_per_m': [[6.0e7, 2.0e7], [-1.5e7, 8.0e6]]}},
+        {'name': 'two', 'stage': 'two', 'wheel': {'dof': 'c', 'teeth': 52,
                                                   'base_radius_m': 0.15},
          'pinion': {'dof': 'd', 'teeth': 15, 'base_radius_m': 0.0375}, 'stiffness': VARYING}],
     'damping': {'kind': 'stiffness_proportional', 'beta_s': 1e-5},
@@ -46,6 +46,16 @@ def _match(a, b):
     return float(np.max(d / np.maximum(np.abs(a), 1.0)))
 
 
+def test_commensurate_stages_are_refused():
+    """Omega2 = 3 Omega1 (z = 60): points (k1, k2) and (k1 + 3, k2 - 1) are one harmonic."""
+    data = copy.deepcopy(TWO_STAGES)
+    data['meshes'][1]['wheel']['teeth'] = 60
+    m = model_from_dict(data)
+    with pytest.raises(ValueError, match='commensurate'):
+        StagePair(m.stage_model('one').system().elastic(),
+                  m.stage_model('two').system().elastic(), 3, 2, 3.0)
+
+
 def test_modal_operator_is_the_lattice_hyper_matrix():
     _, pair = _pair(3, 2)
     tr = LatticeTracker(pair)
@@ -62,15 +72,16 @@ def test_stage_two_off_gives_the_single_frequency_basis_and_nf(om):
     single-frequency ones within 1e-10 relative, NF at (k1, 0) is NF_(j,k1) and at k2 != 0
     infinite (no content there)."""
     m, pair = _pair(4, 2, flat_two=True)
-    b2 = LatticeTracker(pair).update(om)
     single = ContinuationTracker(m.stage_model('one').system().elastic(), 4).update(om)
     el = single.elastic_modes
-    rel = np.abs(b2.eigenvalues - single.eigenvalues[el]) / np.abs(single.eigenvalues[el])
-    assert rel.max() < 1e-10, rel
     k2_zero = pair.points[:, 1] == 0
-    nf1 = b2.nf[:, k2_zero]                       # (labels, 2 n1 + 1) in k1 order
-    np.testing.assert_allclose(nf1, single.nf[el], rtol=1e-7)
-    assert np.all(b2.nf[:, ~k2_zero] > 1e6)
+    for anchor in ('seeded', 'dense'):
+        b2 = LatticeTracker(pair, anchor=anchor).update(om)
+        rel = np.abs(b2.eigenvalues - single.eigenvalues[el]) / np.abs(single.eigenvalues[el])
+        assert rel.max() < 1e-10, (anchor, rel)
+        nf1 = b2.nf[:, k2_zero]                   # (labels, 2 n1 + 1) in k1 order
+        np.testing.assert_allclose(nf1, single.nf[el], rtol=1e-7)
+        assert np.all(b2.nf[:, ~k2_zero] > 1e6)
 
 
 def test_incremental_continuation_matches_dense_anchors():
@@ -86,9 +97,78 @@ def test_incremental_continuation_matches_dense_anchors():
         rel = np.abs(got[i].eigenvalues - ref.eigenvalues) / np.abs(ref.eigenvalues)
         assert rel.max() < 1e-9, (omegas[i], rel)
         np.testing.assert_allclose(got[i].nf, ref.nf, rtol=1e-6)
+    # the seeded anchor (stage 1's basis continued on the lattice) is the dense one here
+    for w in (300.0, 620.0, 1300.0):
+        a, b = LatticeTracker(pair).update(w), LatticeTracker(pair, anchor='dense').update(w)
+        assert np.max(np.abs(a.eigenvalues - b.eigenvalues) / np.abs(b.eigenvalues)) < 1e-9
     # the Taylor prediction (Eq. 20 with kappa) agrees with a finite difference
     h = 1e-3
     fd = (LatticeTracker(pair).update(620.0 + h).eigenvalues
           - LatticeTracker(pair).update(620.0 - h).eigenvalues) / (2 * h)
     np.testing.assert_allclose(LatticeTracker(pair).update(620.0).derivative, fd, rtol=1e-5,
                                atol=1e-8)
+
+
+def _integrate(pair, om1, z0, t):
+    """z' = A(t) z with both stages' harmonics (those the lattice holds), complex z0 as two
+    real integrations."""
+    from scipy.integrate import solve_ivp
+    n1, n2, c = pair.n1, pair.n2, pair.scale
+
+    def a_of_t(tt):
+        a = pair.state0.copy()
+        for k in range(1, 2 * n1 + 1):
+            a = a + 2 * (pair.var1[2 * n1 + k] * np.exp(1j * k * om1 * tt)).real
+        for k in range(1, 2 * n2 + 1):
+            a = a + 2 * (pair.var2[2 * n2 + k] * np.exp(1j * k * c * om1 * tt)).real
+        return a.real
+
+    parts = [solve_ivp(lambda tt, y: a_of_t(tt) @ y, (0.0, t[-1]), part, method='DOP853',
+                       rtol=1e-11, atol=1e-14, t_eval=t).y.T for part in (z0.real, z0.imag)]
+    return parts[0] + 1j * parts[1]
+
+
+def test_cross_stage_zone_against_time_integration():
+    """Acceptance: the cross-stage principal combination 2 w5 = Omega1 + 2 Omega2 of the
+    475 Hz mode ((k1, k2) = (-1, -2): NF 1.0 at Omega1 = 964.5..965 rad/s, found by a lattice
+    sweep) against a time integration with both stages varying: the response is the lattice
+    mode (within 0.6 % of its peak), the spectrum's largest peaks lie on the predicted lines
+    Im(lambda) + (k1 + c k2) Omega1, and the (-1, -2) sideband is amplified 137x against
+    Omega1 = 940 rad/s outside the zone (measured by a least-squares fit of the lines; 1/NF
+    predicts 138x), while the per-stage analyses (each stage alone at its own Omega) have no
+    NF below 3 for that mode. Lattice |k1|, |k2| <= 5: at 4 the response is off by 0.6 %."""
+    m, pair = _pair(5, 5)
+    pts, j = pair.points, 2
+    side = int(np.flatnonzero((pts == [-1, -2]).all(axis=1))[0])
+    t = np.linspace(0.0, 0.08, 8001)
+    amp = {}
+    for om1 in (964.75, 940.0):
+        b = LatticeTracker(pair).update(om1)
+        lam, r = b.eigenvalues[j], b.right[j]
+        z = _integrate(pair, om1, r.sum(axis=0), t)
+        modal = np.exp(lam * t)[:, None] * (np.exp(1j * np.outer(t, pair.kappa * om1)) @ r)
+        assert np.abs(z - modal).max() < 3e-3 * np.abs(modal).max()
+        y = z * np.exp(-lam.real * t)[:, None]                 # the decay taken out
+        # each line's amplitude by a joint least-squares fit of all lattice lines (no leakage)
+        e = np.exp(1j * np.outer(t, lam.imag + pair.kappa * om1))
+        fit = np.linalg.norm(np.linalg.lstsq(e, y, rcond=None)[0], axis=1)
+        amp[om1] = (fit[side] / fit[pair.origin], 1.0 / b.nf[j, side])
+        # the spectrum's five largest peaks lie on the predicted lines (within a bin)
+        spec = np.abs(np.fft.fft(y[:, 0] * np.hanning(len(t))))
+        f = 2 * np.pi * np.fft.fftfreq(len(t), t[1] - t[0])
+        peaks = [i for i in range(1, len(f) - 1) if spec[i] >= spec[i - 1]
+                 and spec[i] >= spec[i + 1]]
+        top = sorted(peaks, key=lambda i: -spec[i])[:5]
+        lines = lam.imag + pair.kappa * om1
+        bin_w = 2 * np.pi / t[-1]
+        assert all(np.abs(lines - f[i]).min() < 1.5 * bin_w for i in top), (om1, f[top])
+    (inside, pred_in), (outside, pred_out) = amp[964.75], amp[940.0]
+    print(f'sideband (-1, -2) / origin: inside {inside:.4g} (1/NF {pred_in:.4g}), outside '
+          f'{outside:.4g} (1/NF {pred_out:.4g}); amplification {inside / outside:.1f}x')
+    assert inside > 0.8 and outside < 0.02
+    assert abs((inside / outside) / (pred_in / pred_out) - 1) < 0.05
+    # per-stage analysis: stage one at Omega1, stage two at Omega2 = c Omega1: no zone
+    for st, om in (('one', 964.75), ('two', 964.75 * pair.scale)):
+        single = ContinuationTracker(m.stage_model(st).system().elastic(), 4).update(om)
+        nf = single.nf[single.elastic_modes[j]]
+        assert np.delete(nf, 4).min() > 3.0

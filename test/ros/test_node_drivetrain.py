@@ -13,15 +13,17 @@ def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
     """A rotor-speed ramp 0.57 -> 0.96 rad/s (planetary Omega 56..95 rad/s) passes the
     planetary stage's principal tongue 2 w3 = Omega_p (59.3 rad/s), the high-speed stage's
     1 x mesh = 207 Hz (70.5..73.4) and the intermediate stage's 3 x mesh = 207 Hz
-    (90.0..93.6): each stage's zone raises a WARN (or worse) named with its stage, and the
-    eigenvalue topic carries one row per stage."""
+    (90.0..93.6): each stage's zone raises a WARN (or worse) named with its stage, the
+    eigenvalue topic carries one row per stage and the cross-stage NF topic the lattice of
+    the intermediate x high-speed pair."""
     extra = {'model_file': 'grc750_drivetrain.yaml', 'harmonics': 10,
              'speed_ratios': [1.0], 'speed_units': ['rad/s'],
              'zone_min_rad_s': 55.0, 'zone_max_rad_s': 100.0, 'zone_step_rad_s': 2.0,
              'monitored_min_rad_s': 55.0, 'monitored_max_rad_s': 100.0,
              'max_mesh_frequency_rad_s': 400.0, 'max_accel_rad_s2': 100.0,
              'alarm_deadband_rad_s': 0.5, 'alarm_deadband_frac': 0.005,
-             'omega_deadband_rad_s': 0.5, 'hardware_id': 'grc750'}
+             'omega_deadband_rad_s': 0.5, 'hardware_id': 'grc750',
+             'cross_stage_pairs': ['intermediate:high_speed'], 'lattice_harmonics': 2}
     live = LiveNode(tmp_path, tmp_path / 'out', 31, extra=extra)
     try:
         rotor = np.linspace(0.57, 0.96, 800)            # 16 s at 50 Hz
@@ -58,3 +60,11 @@ def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
     # the stages share the modes: the 207 Hz mode's frequency within 1 % in all three
     f5 = np.abs(lam[:, 4, 1]) / (2 * np.pi)
     assert np.all(np.abs(f5 - 207.0) < 3.0), f5
+    # the two-frequency NF of the pair: [pair][elastic mode][lattice point], 1 at the origin
+    _, cross = msgs[next(t for t in msgs if t.endswith('/cross_stage_nf'))][-1]
+    dims = cross.layout.dim
+    assert dims[0].label == 'pair:intermediate:high_speed'
+    assert [d.size for d in dims] == [1, 20, 25]
+    nf = np.asarray(cross.data).reshape(1, 20, 25)
+    np.testing.assert_allclose(nf[0, :, 12], 1.0)
+    assert np.all(nf > 1.0 - 1e-9)            # the GRC has no cross-stage zone (README)
