@@ -115,7 +115,10 @@ def _add_sweep(sub):
                        description='Continuation sweep (Eq. 20 with the exact derivative) of the '
                                    'basis eigenvalues: writes OUT.csv (a row per Omega and mode: '
                                    'frequency, damping ratio, eigenvalue, d lambda/d Omega, '
-                                   'NF per harmonic) and OUT.npz (the same as arrays).')
+                                   'NF per harmonic) and OUT.npz (the same as arrays). A '
+                                   'drivetrain: one sweep per stage over its own Omega_s = '
+                                   'scale_s Omega (OUT_<stage>.*; --omega in the first '
+                                   'stage\'s Omega), figures per stage.')
     _model_arg(p)
     p.add_argument('--harmonics', '-n', type=_harmonics, default=10,
                    help='number of harmonics n (hyper-matrix size 2N(2n+1))')
@@ -309,15 +312,31 @@ def _load(path):
 
 
 def cmd_sweep(args) -> int:
+    omegas = parse_omega_range(args.omega)
+    model = _load(args.model)
+    if not model.is_drivetrain:
+        _sweep_report(model, omegas, args, args.out, _model_tag(args.model), model.mesh_teeth,
+                      2.0)
+        return 0
+    # a drivetrain: every stage over its own Omega_s = scale_s Omega (Omega: the first stage's)
+    for st, c in model.stage_scales().items():
+        print(f'== {st}: Omega_s = {c:.4g} x Omega ==')
+        _sweep_report(model.stage_model(st), omegas * c, args,
+                      args.out.with_name(f'{args.out.name}_{st}'),
+                      f'{_model_tag(args.model)}_{st}', model.omega_per_speed * c, 2.0 * c)
+    return 0
+
+
+def _sweep_report(model, omegas, args, out, tag: str, teeth: float, zone_step: float) -> None:
+    """One periodic system's sweep: CSV/NPZ, the summary table and (``--plot``) figures (the
+    zones from a map of step ``zone_step`` rad/s)."""
     from ..core.basis import solve_basis
     from ..core.continuation import ContinuationTracker
     from ..io.sweep_files import write_sweep
-    omegas = parse_omega_range(args.omega)
-    model = _load(args.model)
     red = model.system().elastic()
     res = ContinuationTracker(red, args.harmonics).sweep(
         omegas, progress=None if args.no_progress else bar)
-    csv_path, npz_path = write_sweep(res, args.out, model.hash)
+    csv_path, npz_path = write_sweep(res, out, model.hash)
     print(f'{model.name}: {len(omegas)} mesh frequencies {omegas[0]:g} .. {omegas[-1]:g} rad/s, '
           f'n = {args.harmonics}, model hash {model.hash}')
     print(f'wrote {csv_path} and {npz_path}')
@@ -338,12 +357,11 @@ def cmd_sweep(args) -> int:
         from .plots import write_sweep_figures
         om_nom = model.nominal_mesh_frequency_rad_s or float(np.median(omegas))
         b = solve_basis(red, args.harmonics, om_nom)
-        paths = write_sweep_figures(res, red, b, args.plot, model.dof_names,
-                                    tag=_model_tag(args.model),
-                                    zones=_plot_zones(model, args.harmonics, omegas),
-                                    rpm_per_rad_s=rpm_per_mesh_rad_s(model.mesh_teeth))
+        paths = write_sweep_figures(res, red, b, args.plot, model.dof_names, tag=tag,
+                                    zones=_plot_zones(model, args.harmonics, omegas,
+                                                      zone_step),
+                                    rpm_per_rad_s=rpm_per_mesh_rad_s(teeth))
         print('figures: ' + ', '.join(str(p) for p in paths))
-    return 0
 
 
 def _model_tag(path) -> str:
@@ -353,13 +371,14 @@ def _model_tag(path) -> str:
     return re.sub(r'[^A-Za-z0-9_.-]+', '_', stem).strip('_') or 'model'
 
 
-def _plot_zones(model, n: int, omegas) -> list:
-    """The zones over a sweep's range (zone map of the default settings at ``n``, cached)."""
+def _plot_zones(model, n: int, omegas, step: float = 2.0) -> list:
+    """The zones over a sweep's range (zone map of the default settings at ``n`` and ``step``
+    rad/s, cached)."""
     from ..io.zone_cache import zone_map_for
     from ..monitor.settings import ZoneSettings
     lo, hi = float(np.min(omegas)), float(np.max(omegas))
     settings = ZoneSettings(harmonics=n, zone_k_max=min(3, n), zone_min_rad_s=lo,
-                            zone_max_rad_s=hi)
+                            zone_max_rad_s=hi, zone_step_rad_s=step)
     return zone_map_for(model, settings)[0].zones
 
 

@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.levels import START, Level, level_name
+from ..monitor.zone_data import edge_decimals
 from ..units import TWO_PI
 
 __all__ = ['RerunLogger', 'blueprint', 'CampbellAxes', 'MESH_ORDERS']
@@ -751,8 +752,8 @@ def _zone_table(zones, rpm_per_rad_s: float, title: str) -> str:
     lines = [f'**{title}**', '', '| ' + ' | '.join(head) + ' |', '|---' * len(head) + '|']
     for z in sorted(zones, key=lambda z: z.omega_lo_rad_s):
         row = [f'{z.mode} ({z.mode_hz:.0f} Hz)', z.kind,
-               f'{z.omega_lo_rad_s:.1f}..{z.omega_hi_rad_s:.1f}',
-               f'{z.omega_lo_rad_s * rpm_per_rad_s:.1f}..{z.omega_hi_rad_s * rpm_per_rad_s:.1f}',
+               _edges(z.omega_lo_rad_s, z.omega_hi_rad_s),
+               _edges(z.omega_lo_rad_s * rpm_per_rad_s, z.omega_hi_rad_s * rpm_per_rad_s),
                _num(z.nf_min)] + ([_num(z.growth_rate_per_s)] if growth else []) + [z.cause]
         lines.append('| ' + ' | '.join(row) + ' |')
     return '\n'.join(lines)
@@ -766,6 +767,11 @@ def _shape_bounds(n_modes: int):
     import rerun.blueprint as rrb
     return rrb.VisualBounds2D(x_range=(-0.2 * SHAPE_WIDTH, 1.2 * SHAPE_WIDTH),
                               y_range=(-0.7 * SHAPE_ROW, SHAPE_ROW * (n_modes - 0.1)))
+
+
+def _edges(lo: float, hi: float) -> str:
+    d = edge_decimals(lo, hi)
+    return f'{lo:.{d}f}..{hi:.{d}f}'
 
 
 def _cross_worst(lattice_basis, idx) -> np.ndarray:

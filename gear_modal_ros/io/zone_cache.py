@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..monitor.settings import ZoneSettings
+from ..monitor.cross_zones import cross_sweep, cross_zones
 from ..monitor.zone_data import DrivetrainZoneMap, stage_text
 from ..monitor.zones import Zone, ZoneMap, build_zone_map, zone_key
 from .progress import bar
@@ -122,14 +123,43 @@ def _drivetrain_map(model, settings: ZoneSettings, cache_dir, progress, use_cach
                                build_zone_map(m.system().elastic(), s, m.hash, progress=wrap),
                                cache_dir, use_cache)
         hits.append(hit)
-    return DrivetrainZoneMap.merge(maps, scales, settings, model.hash), all(hits)
+    merged = DrivetrainZoneMap.merge(maps, scales, settings, model.hash)
+    return _with_cross(merged, model, settings), all(hits)
+
+
+def _with_cross(zmap: DrivetrainZoneMap, model, settings: ZoneSettings) -> DrivetrainZoneMap:
+    """The map with the cross-stage sweeps and zones of ``settings.cross_stage_pairs`` (a
+    lattice continuation along the map's grid: ~1 s for a GRC pair, not cached)."""
+    pairs = settings.pairs()
+    if not pairs:
+        return zmap
+    scales, sweeps, zones = model.stage_scales(), [], []
+    rigid = 2 * model.stage_model(model.stages[0]).system().elastic().n_rigid
+    for p in pairs:
+        a, _, b = p.partition(':')
+        for st in (a, b):
+            if st not in scales:
+                raise SettingsError(f'cross_stage_pairs: {p!r}: no stage {st!r} in the model '
+                                    f'(stages: {", ".join(model.stages)})')
+        try:
+            sw = cross_sweep(p, model.stage_model(a).system().elastic(),
+                             model.stage_model(b).system().elastic(), scales[a], scales[b],
+                             zmap.omega_rad_s, settings.lattice_harmonics)
+        except ValueError as exc:
+            raise SettingsError(f'cross_stage_pairs: {p!r}: {exc}') from None
+        sweeps.append(sw)
+        zones += cross_zones(sw, settings, zmap.reference_hz, rigid)
+    return zmap.with_cross(sweeps, zones, settings.lattice_harmonics)
 
 
 def _stage_settings(settings: ZoneSettings, stage: str, scale: float) -> ZoneSettings:
     try:
+        # a stage's own map does not depend on the cross-stage pairs (not in its cache key)
         return replace(settings, zone_min_rad_s=settings.zone_min_rad_s * scale,
                        zone_max_rad_s=settings.zone_max_rad_s * scale,
-                       zone_step_rad_s=settings.zone_step_rad_s * scale)
+                       zone_step_rad_s=settings.zone_step_rad_s * scale,
+                       cross_stage_pairs=[''],
+                       lattice_harmonics=ZoneSettings().lattice_harmonics)
     except SettingsError as exc:
         raise SettingsError(f'{stage_text(stage)} (Omega x {scale:.4g}): {exc}') from None
 

@@ -28,6 +28,7 @@ from ..units import RPM_PER_RAD_S, TWO_PI
 from .levels import Level
 from .settings import PredictionSettings
 from .trend import SpeedTrend, Trend
+from .zone_data import edge_decimals
 from .zones import Zone, ZoneMap
 
 __all__ = ['WarningRecord', 'ModeState', 'ResonancePredictor', 'margin_and_entry']
@@ -123,14 +124,6 @@ class WarningRecord:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-def _decimals(lo: float, hi: float) -> int:
-    """Decimals that tell a zone's edges apart (1, up to 4 for a zone narrower than 0.1)."""
-    width = abs(hi - lo)
-    if not math.isfinite(width) or width >= 0.1:
-        return 1
-    return int(min(4, max(1, math.ceil(-math.log10(max(width, 1e-12))) + 1)))
 
 
 def margin_and_entry(zone: Zone, omega: float, rate: float, steady: bool
@@ -509,8 +502,8 @@ class ResonancePredictor:
     def _message(self, rec: WarningRecord, raw: Level) -> str:
         if rec.zone_kind == '':
             return 'no zone of this mode in the map'
-        d, dr = _decimals(rec.zone_lo_rad_s, rec.zone_hi_rad_s), _decimals(rec.zone_lo_rpm,
-                                                                            rec.zone_hi_rpm)
+        d = edge_decimals(rec.zone_lo_rad_s, rec.zone_hi_rad_s)
+        dr = edge_decimals(rec.zone_lo_rpm, rec.zone_hi_rpm)
         where = (f'zone {rec.zone_lo_rad_s:.{d}f}-{rec.zone_hi_rad_s:.{d}f} rad/s '
                  f'({rec.zone_lo_rpm:.{dr}f}-{rec.zone_hi_rpm:.{dr}f} rpm)')
         if rec.time_to_entry_s == 0:

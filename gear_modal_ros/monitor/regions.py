@@ -224,8 +224,8 @@ def narrow_principal_zones(sw: ZoneSweep, zones: list) -> list:
                 continue
             out.append(_narrow_zone(sw, j, k, om, a))
     if sw.faint:
-        sw.notes.append(f'{len(sw.faint)} principal tongue(s) narrower than the grid consume less than '
-                        f'{NARROW_MIN_CONSUMED:.0%} of their mode\'s damping: not zones')
+        sw.notes.append(f'{len(sw.faint)} principal tongue(s) narrower than the grid consume '
+                        f'less than {NARROW_MIN_CONSUMED:.0%} of their mode\'s damping: not zones')
     return out
 
 

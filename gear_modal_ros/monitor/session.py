@@ -153,22 +153,22 @@ class PipelineStep:
         return int(max((st.level for st in self.states), default=0))
 
 
-def basis_tracker(model, n: int, session=None):
+def basis_tracker(model, n: int, zones=None):
     """The basis continuation of ``model``: one tracker, or for a drivetrain one per stage
     at its own multiple of Omega (:class:`~..core.stages.StageTrackers`) and a lattice tracker
-    per pair of ``session.cross_stage_pairs`` (:class:`~..core.lattice.LatticeTracker`)."""
+    per pair of ``zones.cross_stage_pairs`` (:class:`~..core.lattice.LatticeTracker`)."""
     if not model.is_drivetrain:
         return ContinuationTracker(model.system().elastic(), n)
     scales = model.stage_scales()
     reds = {st: model.stage_model(st).system().elastic() for st in model.stages}
     pairs = {}
-    for p in (session.pairs() if session is not None else []):
+    for p in (zones.pairs() if zones is not None else []):
         a, _, b = p.partition(':')
         for st in (a, b):
             if st not in reds:
                 raise SettingsError(f'cross_stage_pairs: {p!r}: no stage {st!r} in the model '
                                     f'(stages: {", ".join(model.stages)})')
-        m = session.lattice_harmonics
+        m = zones.lattice_harmonics
         try:
             pairs[p] = LatticeTracker(StagePair(reds[a], reds[b], m, m, scales[b] / scales[a]))
         except ValueError as exc:
@@ -177,8 +177,8 @@ def basis_tracker(model, n: int, session=None):
 
 
 def _lattice(settings: MonitorSettings) -> tuple:
-    s = settings.session
-    return tuple(s.cross_stage_pairs), s.lattice_harmonics
+    s = settings.zones
+    return tuple(s.pairs()), s.lattice_harmonics
 
 
 class MonitorPipeline:
@@ -196,7 +196,7 @@ class MonitorPipeline:
         self.zone_map = zone_map
         self.settings = settings
         self.predictor = ResonancePredictor(zone_map, settings.prediction, self.wheel_teeth)
-        self.tracker = basis_tracker(model, settings.zones.harmonics, settings.session)
+        self.tracker = basis_tracker(model, settings.zones.harmonics, settings.zones)
         self._levels: dict[int, int] = {}
         self.reanchors = 0
         self._last_basis_t: float | None = None
@@ -214,7 +214,7 @@ class MonitorPipeline:
         and their hysteresis carry over; a new model re-anchors the tracker densely."""
         if (model is not self.model or settings.harmonics != self.tracker.n
                 or _lattice(settings) != _lattice(self.settings)):
-            self.tracker = basis_tracker(model, settings.harmonics, settings.session)
+            self.tracker = basis_tracker(model, settings.harmonics, settings.zones)
         self.model, self.zone_map, self.settings = model, zone_map, settings
         self.predictor.use(zone_map, settings.prediction, self.wheel_teeth)
 

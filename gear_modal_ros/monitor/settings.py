@@ -163,11 +163,26 @@ class ZoneSettings(_Group):
                                  rebuild=True)
     zone_forced_band: float = setting(0.02, 'forced coincidence: |k Omega - w| <= band * w',
                                       1e-4, 0.49, rebuild=True)
+    cross_stage_pairs: list = setting([''], 'drivetrain stage pairs "a:b" with a two-frequency '
+                                      '(lattice) analysis: its basis and NF updated beside the '
+                                      'per-stage ones, its cross-stage zones in the map; [""]: '
+                                      'none', rebuild=True)
+    lattice_harmonics: int = setting(3, 'lattice extent |k1|, |k2| <= this of the two-frequency '
+                                     'analysis', 1, 10, rebuild=True)
 
     MAX_POINTS = 200_000          # sweep points of one zone map (about an hour at n = 10)
 
+    def pairs(self) -> list:
+        """The cross-stage pairs given (empty entries are none)."""
+        return [str(p) for p in self.cross_stage_pairs if str(p)]
+
     def _check_fields(self):
         self._check_points(self.zone_min_rad_s, self.zone_max_rad_s)
+        for p in self.pairs():
+            a, sep, b = str(p).partition(':')
+            if not sep or not a or not b or a == b:
+                raise SettingsError(f'cross_stage_pairs: {p!r} is not "stage_a:stage_b" '
+                                    '(two different stages)')
         if self.zone_k_max > self.harmonics:
             raise SettingsError(f'zone_k_max = {self.zone_k_max}: must not exceed harmonics '
                                 f'({self.harmonics})')
@@ -320,22 +335,7 @@ class SessionSettings(_Group):
     torque_rebuild_fraction: float = setting(0.1, 'rebuild the stiffness and the zone map when '
                                              'the torque moved by more than this fraction of '
                                              'the model\'s torque', 0.001, 10.0)
-    cross_stage_pairs: list = setting([''], 'drivetrain stage pairs "a:b" whose two-frequency '
-                                      '(lattice) basis and NF are updated beside the '
-                                      'per-stage ones; [""]: none', rebuild=True)
-    lattice_harmonics: int = setting(3, 'lattice extent |k1|, |k2| <= this of the two-frequency '
-                                     'basis', 1, 10, rebuild=True)
 
-    def pairs(self) -> list:
-        """The cross-stage pairs given (empty entries are none)."""
-        return [str(p) for p in self.cross_stage_pairs if str(p)]
-
-    def _check_fields(self):
-        for p in self.pairs():
-            a, sep, b = str(p).partition(':')
-            if not sep or not a or not b or a == b:
-                raise SettingsError(f'cross_stage_pairs: {p!r} is not "stage_a:stage_b" '
-                                    '(two different stages)')
 
 
 @documented

@@ -14,7 +14,23 @@ import numpy as np
 
 from .settings import ZoneSettings
 
-__all__ = ['Zone', 'ZoneMap', 'DrivetrainZoneMap', 'zone_key', 'ZONE_KINDS', 'stage_text']
+__all__ = ['Zone', 'ZoneMap', 'DrivetrainZoneMap', 'zone_key', 'ZONE_KINDS', 'stage_text',
+           'edge_decimals']
+
+def edge_decimals(lo: float, hi: float) -> int:
+    """Decimals that tell a zone's edges apart in a table or a message: 1, up to 4 for a
+    zone narrower than 0.1 (a principal tongue narrower than the grid).
+
+    Parameters
+    ----------
+    lo, hi : float
+        The edges (rad/s or rpm).
+    """
+    width = abs(hi - lo)
+    if not np.isfinite(width) or width >= 0.1:
+        return 1
+    return int(min(4, max(1, np.ceil(-np.log10(max(width, 1e-12))) + 1)))
+
 
 #: The kinds of zone, in the order the map lists a mode's zones at one Omega.
 ZONE_KINDS = ('instability', 'principal', 'parametric', 'forced', 'modulation')
@@ -62,10 +78,13 @@ class Zone:
     check : str
         What the truncation check compared, in words.
     stage : str
-        The drivetrain stage whose mesh harmonic is involved ('' for a one-stage model).
+        The drivetrain stage whose mesh harmonic is involved ('' for a one-stage model;
+        ``'a:b'`` for a cross-stage zone of that pair, :mod:`.cross_zones`).
     omega_scale : float
         The stage's mesh frequency per unit of the map's Omega (1 for a one-stage model;
         a drivetrain's map is in the first stage's Omega, :class:`DrivetrainZoneMap`).
+    harmonic2 : int
+        A cross-stage zone's harmonic k2 of the pair's second stage (``harmonic`` is k1).
     """
 
     kind: str                  # 'parametric' | 'instability' | 'principal' | 'forced'
@@ -84,6 +103,7 @@ class Zone:
     check: str = ''
     stage: str = ''
     omega_scale: float = 1.0
+    harmonic2: int = 0
 
     def __post_init__(self):
         # plain Python scalars (numpy ones do not serialise to JSON)
@@ -223,6 +243,18 @@ class DrivetrainZoneMap(ZoneMap):
 
     stages: dict = field(default_factory=dict, repr=False)
     scales: dict = field(default_factory=dict, repr=False)
+    cross: dict = field(default_factory=dict, repr=False)
+
+    def with_cross(self, sweeps: list, zones: list, lattice_harmonics: int
+                   ) -> 'DrivetrainZoneMap':
+        """This map with cross-stage sweeps (:class:`.cross_zones.CrossSweep`) and their
+        zones added (sorted in); its key then covers the pairs and the lattice too."""
+        text = json.dumps({'map': self.key, 'pairs': [s.pair for s in sweeps],
+                           'lattice': int(lattice_harmonics)})
+        return replace(self, zones=sorted(self.zones + zones, key=lambda z: (
+            z.omega_worst_rad_s, z.mode, ZONE_KINDS.index(z.kind))),
+            cross={s.pair: s for s in sweeps},
+            key=hashlib.sha256(text.encode()).hexdigest()[:16])
 
     @classmethod
     def merge(cls, stages: dict, scales: dict, settings: ZoneSettings, model_hash: str
@@ -258,7 +290,13 @@ class DrivetrainZoneMap(ZoneMap):
                    {st: float(scales[st]) for st in stages})
 
     def zone_nf(self, zone: Zone, omega_rad_s):
-        """NF_(mode, harmonic) of ``zone`` at Omega, from its stage's map at Omega_s."""
+        """NF_(mode, harmonic) of ``zone`` at Omega, from its stage's map at Omega_s (a
+        cross-stage zone: NF_(mode,k1,k2) of its pair's lattice sweep)."""
+        sweep = self.cross.get(zone.stage)
+        if sweep is not None:
+            rigid = len(self.reference_hz) - sweep.nf.shape[1]
+            return sweep.nf_at(zone.mode - 1 - rigid, zone.harmonic, zone.harmonic2,
+                               omega_rad_s)
         zm = self.stages.get(zone.stage)
         if zm is None:
             return super().zone_nf(zone, omega_rad_s)

@@ -346,7 +346,7 @@ def open_outputs(settings: MonitorSettings, node_name: str, run_name: str, first
                              connect_url=o.rerun_connect or None, rotate_s=o.rerun_rotate_s,
                              flush_timeout_s=0.0 if live else 5.0,
                              stages=first.model.stages,
-                             pairs=first.settings.session.pairs())
+                             pairs=first.settings.zones.pairs())
             log_build(rr, first)
     except Exception as exc:  # noqa: BLE001 - no viewer log is not a reason to stop
         errors.append(f'Rerun logging disabled: {exc}')

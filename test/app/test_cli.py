@@ -37,6 +37,19 @@ def test_sweep_writes_csv_npz_and_figures(tmp_path):
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
 
 
+def test_drivetrain_sweep_is_one_sweep_per_stage_at_its_own_omega(tmp_path):
+    """A drivetrain: OUT_<stage>.npz per stage, each over Omega_s = scale_s Omega."""
+    out = tmp_path / 'grc'
+    r = run('sweep', '--model', str(ROOT / 'config' / 'grc750_drivetrain.yaml'), '-n', '2',
+            '--omega', '100:110:5', '--out', str(out), '--no-progress')
+    assert r.returncode == 0, r.stderr
+    for st, scale in (('planetary', 1.0), ('intermediate', 4.733044), ('high_speed', 18.10904)):
+        data = np.load(tmp_path / f'grc_{st}.npz')
+        np.testing.assert_allclose(data['omega_rad_s'], scale * np.array([100.0, 105.0, 110.0]),
+                                   rtol=1e-6)
+        assert f'== {st}: Omega_s' in r.stdout
+
+
 @pytest.mark.parametrize('args, expect', [
     (['sweep', '--omega', '100:50:5'], 'STEP must be non-zero and point from START to STOP'),
     (['sweep', '--omega', '1:2'], 'expected START:STOP:STEP'),

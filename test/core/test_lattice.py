@@ -172,3 +172,32 @@ def test_cross_stage_zone_against_time_integration():
         single = ContinuationTracker(m.stage_model(st).system().elastic(), 4).update(om)
         nf = single.nf[single.elastic_modes[j]]
         assert np.delete(nf, 4).min() > 3.0
+
+
+def test_cross_stage_zone_in_the_drivetrain_zone_map_and_the_predictor(tmp_path):
+    """With cross_stage_pairs the drivetrain's zone map lists the cross-stage zone of the
+    test above (stage "one:two", k1 = -1, k2 = -2, locked: NF 1.00004 at 964.75 rad/s) beside the
+    per-stage zones, and the predictor reads its NF from the lattice sweep."""
+    from gear_modal_ros.io.zone_cache import zone_map_for
+    from gear_modal_ros.monitor.prediction import ResonancePredictor
+    from gear_modal_ros.monitor.settings import PredictionSettings, ZoneSettings
+    m = model_from_dict(copy.deepcopy(TWO_STAGES))
+    s = ZoneSettings(harmonics=4, zone_min_rad_s=955.0, zone_max_rad_s=975.0,
+                     zone_step_rad_s=0.25, zone_k_max=2, cross_stage_pairs=['one:two'],
+                     lattice_harmonics=5)
+    zm, _ = zone_map_for(m, s, tmp_path, use_cache=False)
+    cross = [z for z in zm.zones if z.stage == 'one:two']
+    assert cross, [z.cause for z in zm.zones]
+    z = min(cross, key=lambda z: z.nf_min)
+    assert (z.mode, z.harmonic, z.harmonic2) == (5, -1, -2)
+    assert 963.5 < z.omega_lo_rad_s < z.omega_worst_rad_s < z.omega_hi_rad_s < 966.0
+    assert z.nf_min < 1.01 and z.cause.startswith('cross-stage one x two: w5 -1 Omega_one')
+    assert zm.zone_nf(z, z.omega_worst_rad_s) == pytest.approx(z.nf_min, rel=1e-9)
+    assert zm.zone_nf(z, 956.0) > 5.0
+    pred = ResonancePredictor(zm, PredictionSettings(), m.omega_per_speed)
+    assert pred.monitored_zone(z)
+    # the per-stage maps alone (no pairs) have no zone of mode 5 there
+    plain, _ = zone_map_for(m, ZoneSettings(harmonics=4, zone_min_rad_s=955.0,
+                                            zone_max_rad_s=975.0, zone_step_rad_s=0.25,
+                                            zone_k_max=2), tmp_path, use_cache=False)
+    assert not [z for z in plain.zones if z.mode == 5 and z.kind == 'parametric']

@@ -10,7 +10,7 @@ STAGES = ('planetary', 'intermediate', 'high_speed')
 
 
 def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
-    """A rotor-speed ramp 0.57 -> 0.96 rad/s (planetary Omega 56..95 rad/s) passes the
+    """A rotor-speed ramp 0.50 -> 0.96 rad/s (planetary Omega 49.5..95 rad/s) passes the
     planetary stage's principal tongue 2 w3 = Omega_p (59.3 rad/s), the high-speed stage's
     1 x mesh = 207 Hz (70.5..73.4) and the intermediate stage's 3 x mesh = 207 Hz
     (90.0..93.6): each stage's zone raises a WARN (or worse) named with its stage, the
@@ -18,15 +18,16 @@ def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
     the intermediate x high-speed pair."""
     extra = {'model_file': 'grc750_drivetrain.yaml', 'harmonics': 10,
              'speed_ratios': [1.0], 'speed_units': ['rad/s'],
-             'zone_min_rad_s': 55.0, 'zone_max_rad_s': 100.0, 'zone_step_rad_s': 2.0,
-             'monitored_min_rad_s': 55.0, 'monitored_max_rad_s': 100.0,
+             'zone_min_rad_s': 45.0, 'zone_max_rad_s': 100.0, 'zone_step_rad_s': 2.0,
+             'monitored_min_rad_s': 45.0, 'monitored_max_rad_s': 100.0,
              'max_mesh_frequency_rad_s': 400.0, 'max_accel_rad_s2': 100.0,
              'alarm_deadband_rad_s': 0.5, 'alarm_deadband_frac': 0.005,
              'omega_deadband_rad_s': 0.5, 'hardware_id': 'grc750',
              'cross_stage_pairs': ['intermediate:high_speed'], 'lattice_harmonics': 2}
     live = LiveNode(tmp_path, tmp_path / 'out', 31, extra=extra)
     try:
-        rotor = np.linspace(0.57, 0.96, 800)            # 16 s at 50 Hz
+        # 20 s at 50 Hz: ~4 s of trend before the planetary tongue (the first zone)
+        rotor = np.linspace(0.50, 0.96, 1000)
         live.send(rotor, dt=0.02)
         time.sleep(1.0)
     finally:
@@ -56,7 +57,7 @@ def test_drivetrain_ramp_warns_for_a_zone_of_each_stage(tmp_path):
     assert dims[0].label == 'stage:' + ','.join(STAGES) and dims[0].size == 3
     lam = np.asarray(last.data).reshape([d.size for d in dims])
     mesh = [m.data for _, m in msgs[next(t for t in msgs if t.endswith('/mesh_frequency'))]]
-    assert 55.0 < mesh[-1] < 96.0
+    assert 45.0 < mesh[-1] < 96.0
     # the stages share the modes: the 207 Hz mode's frequency within 1 % in all three
     f5 = np.abs(lam[:, 4, 1]) / (2 * np.pi)
     assert np.all(np.abs(f5 - 207.0) < 3.0), f5
