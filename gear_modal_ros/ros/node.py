@@ -335,7 +335,10 @@ class GearModalMonitor(LifecycleNode):
             self.session.close()
             self.session = None
         if self.out is not None:
-            if self.out.close(timeout_s=4.0):
+            # 3.5 s for the sinks: with a stalled Rerun writer on a full disk the SDK's own
+            # teardown took another ~1.1 s (SIGTERM -> exit 5.06 s with 4.0), and shutdown
+            # promises 5 s
+            if self.out.close(timeout_s=3.5):
                 self.get_logger().info(f'logs finished in {self.run_dir}')
             else:
                 self.unfinished = list(self.out.unfinished)
