@@ -387,7 +387,7 @@ class RerunLogger:
         orders = tuple(range(1, int(zone_map.settings.zone_k_forced) + 1)) or MESH_ORDERS
         lines = _order_specs(orders, getattr(zone_map, 'scales', None))
         ax = CampbellAxes.for_zone_map(zone_map, self.modes, rpm_per_rad_s,
-                                       [m for m, _ in lines])
+                                       [m for m, _, _ in lines])
         self.axes = ax
         self._style_nf(zone_map.reference_hz, zone_map.settings.harmonics)
         # a modulation zone is informational wherever it lies (it never raises a level)
@@ -467,15 +467,15 @@ class RerunLogger:
                                     radii=self.rr.Radius.ui_points(2.0), draw_order=6.0)
 
     def _order_lines(self, lines):
-        """The mesh-order lines (multiple of Omega, label) of :func:`_order_specs`."""
+        """The mesh-order lines of :func:`_order_specs`."""
         ax = self.axes
         om = np.linspace(ax.om_lo, ax.om_hi, 200)
-        strips = [ax.xy(om, m * om / TWO_PI) for m, _ in lines]
+        strips = [ax.xy(om, m * om / TWO_PI) for m, _, _ in lines]
         ends = [s[-1] + [0.03 * ax.W, -LABEL_DY * ax.H] for s in strips]
-        return (self.rr.LineStrips2D(strips, labels=[_order_name(t) for _, t in lines],
+        return (self.rr.LineStrips2D(strips, labels=[name for _, _, name in lines],
                                      show_labels=False, colors=[(170, 170, 170)],
                                      radii=self.rr.Radius.ui_points(0.8), draw_order=5.0),
-                self.rr.Points2D(ends, labels=[t for _, t in lines], radii=0.01,
+                self.rr.Points2D(ends, labels=[t for _, t, _ in lines], radii=0.01,
                                  colors=[(190, 190, 190)], show_labels=True))
 
     def _legend(self, zones):
@@ -783,18 +783,13 @@ def _cross_worst(lattice_basis, idx) -> np.ndarray:
 
 
 def _order_specs(orders, scales=None) -> list:
-    """(multiple of Omega, label) of each mesh-order line: k Omega, or for a drivetrain
-    k Omega_s = k scale_s Omega of every stage (labelled with the stage)."""
+    """(multiple of Omega, short label, name) of each mesh-order line: k Omega ('2x',
+    '2 x mesh'), or for a drivetrain k Omega_s = k scale_s Omega of every stage ('2x high
+    speed', '2 x high speed mesh')."""
     if not scales or len(scales) < 2:
-        return [(float(k), f'{k}x') for k in orders]
-    return [(k * float(c), f'{k}x {_stage_short(st)}') for st, c in scales.items()
-            for k in orders]
-
-
-def _order_name(label: str) -> str:
-    """'2x' -> '2 x mesh', '2x high speed' -> '2 x high speed mesh'."""
-    k, _, stage = label.partition('x')
-    return f'{k} x{stage} mesh'
+        return [(float(k), f'{k}x', f'{k} x mesh') for k in orders]
+    return [(k * float(c), f'{k}x {_stage_short(st)}', f'{k} x {_stage_short(st)} mesh')
+            for st, c in scales.items() for k in orders]
 
 
 def _stage_short(stage: str) -> str:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..monitor.settings import ZoneSettings
-from ..monitor.cross_zones import cross_sweep, cross_zones
+from ..monitor.cross_zones import cross_sweep, cross_zones, stage_pair
 from ..monitor.zone_data import DrivetrainZoneMap, stage_text
 from ..monitor.zones import Zone, ZoneMap, build_zone_map, zone_key
 from .progress import bar
@@ -133,21 +133,11 @@ def _with_cross(zmap: DrivetrainZoneMap, model, settings: ZoneSettings) -> Drive
     pairs = settings.pairs()
     if not pairs:
         return zmap
-    scales, sweeps, zones = model.stage_scales(), [], []
-    rigid = 2 * model.stage_model(model.stages[0]).system().elastic().n_rigid
+    sweeps, zones = [], []
     for p in pairs:
-        a, _, b = p.partition(':')
-        for st in (a, b):
-            if st not in scales:
-                raise SettingsError(f'cross_stage_pairs: {p!r}: no stage {st!r} in the model '
-                                    f'(stages: {", ".join(model.stages)})')
-        try:
-            sw = cross_sweep(p, model.stage_model(a).system().elastic(),
-                             model.stage_model(b).system().elastic(), scales[a], scales[b],
-                             zmap.omega_rad_s, settings.lattice_harmonics)
-        except ValueError as exc:
-            raise SettingsError(f'cross_stage_pairs: {p!r}: {exc}') from None
+        sw = cross_sweep(p, *stage_pair(model, p, settings.lattice_harmonics), zmap.omega_rad_s)
         sweeps.append(sw)
+        rigid = len(zmap.reference_hz) - sw.nf.shape[1]      # the lattice: elastic labels
         zones += cross_zones(sw, settings, zmap.reference_hz, rigid)
     return zmap.with_cross(sweeps, zones, settings.lattice_harmonics)
 
@@ -165,9 +155,11 @@ def _stage_settings(settings: ZoneSettings, stage: str, scale: float) -> ZoneSet
 
 
 def _is_cached(model, settings, cache_dir, use_cache) -> bool:
-    key = zone_key(model.hash, settings)
-    path = Path(cache_dir or default_cache_dir()) / f'zones-{key}.npz'
-    return bool(use_cache) and path.is_file()
+    return bool(use_cache) and _cache_path(zone_key(model.hash, settings), cache_dir).is_file()
+
+
+def _cache_path(key: str, cache_dir) -> Path:
+    return Path(cache_dir or default_cache_dir()) / f'zones-{key}.npz'
 
 
 #: Processes that build a drivetrain's stage maps side by side (each with one BLAS thread:
@@ -227,7 +219,7 @@ def cached(key: str, build, cache_dir=None, use_cache: bool = True) -> tuple[Zon
     if use_cache and cache_dir is not None and Path(cache_dir).exists() \
             and not Path(cache_dir).is_dir():
         raise SettingsError(f'zone cache {cache_dir}: exists and is not a directory')
-    path = Path(cache_dir or default_cache_dir()) / f'zones-{key}.npz'
+    path = _cache_path(key, cache_dir)
     if use_cache and path.is_file():
         try:
             zm = load_zone_map(path)

@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.lattice import LatticeTracker, StagePair
+from ..errors import SettingsError
 from .zone_data import Zone
-from .zone_sweep import intervals
+from .zone_sweep import grid_edges, intervals
 
-__all__ = ['CrossSweep', 'cross_sweep', 'cross_zones', 'LOCK_NF']
+__all__ = ['CrossSweep', 'stage_pair', 'cross_sweep', 'cross_zones', 'LOCK_NF']
 
 #: NF up to which a member counts as locked with the basis member (equal mix: NF = 1).
 LOCK_NF = 1.01
@@ -53,12 +54,36 @@ class CrossSweep:
         return np.exp(np.interp(omega_rad_s, self.omega_rad_s, y))
 
 
-def cross_sweep(pair: str, red_a, red_b, scale_a: float, scale_b: float, grid, m: int
-                ) -> CrossSweep:
-    """The lattice sweep of ``pair`` over ``grid`` (first-stage Omega, rad/s), |k| <= m."""
-    tracker = LatticeTracker(StagePair(red_a, red_b, m, m, scale_b / scale_a))
+def stage_pair(model, pair: str, m: int, reductions: dict | None = None
+               ) -> tuple[StagePair, float]:
+    """(the :class:`~..core.lattice.StagePair` of ``pair`` ``'a:b'`` of a drivetrain
+    ``model`` with |k1|, |k2| <= m, scale_a), ``reductions`` the stage models' elastic
+    systems if already built.
+
+    Raises
+    ------
+    SettingsError
+        A stage the model does not have, or a commensurate pair (named).
+    """
+    a, _, b = pair.partition(':')
+    scales = model.stage_scales()
+    for st in (a, b):
+        if st not in scales:
+            raise SettingsError(f'cross_stage_pairs: {pair!r}: no stage {st!r} in the model '
+                                f'(stages: {", ".join(model.stages)})')
+    reds = reductions or {st: model.stage_model(st).system().elastic() for st in (a, b)}
+    try:
+        return StagePair(reds[a], reds[b], m, m, scales[b] / scales[a]), scales[a]
+    except ValueError as exc:
+        raise SettingsError(f'cross_stage_pairs: {pair!r}: {exc}') from None
+
+
+def cross_sweep(name: str, pair: StagePair, scale_a: float, grid) -> CrossSweep:
+    """The lattice sweep of ``pair`` (named ``name``, Omega_a = scale_a Omega) over ``grid``
+    (first-stage Omega, rad/s)."""
+    tracker = LatticeTracker(pair)
     nf = np.array([tracker.update(w * scale_a).nf for w in np.asarray(grid, dtype=float)])
-    return CrossSweep(pair, np.asarray(grid, dtype=float), nf, tracker.pair.points)
+    return CrossSweep(name, np.asarray(grid, dtype=float), nf, pair.points)
 
 
 def cross_zones(sw: CrossSweep, settings, reference_hz: np.ndarray, rigid: int) -> list:
@@ -87,11 +112,7 @@ def cross_zones(sw: CrossSweep, settings, reference_hz: np.ndarray, rigid: int) 
 
 def _zone(sw, j, k1, k2, y, i0, i1, thr, a, b, reference_hz, rigid) -> Zone:
     grid = sw.omega_rad_s
-
-    def cross(u, v):                   # linear in ln NF between the grid points u, v
-        return float(grid[u] + (thr - y[u]) * (grid[v] - grid[u]) / (y[v] - y[u]))
-    lo = float(grid[0]) if i0 == 0 else cross(i0 - 1, i0)
-    hi = float(grid[-1]) if i1 == len(grid) - 1 else cross(i1, i1 + 1)
+    lo, hi = grid_edges(grid, y, i0, i1, thr)
     iw = i0 + int(np.argmin(y[i0:i1 + 1]))
     mode = j + rigid + 1
     cause = (f'cross-stage {a.replace("_", " ")} x {b.replace("_", " ")}: w{mode} '

@@ -205,12 +205,12 @@ def narrow_principal_zones(sw: ZoneSweep, zones: list) -> list:
     lo, hi = float(sw.grid[0]), float(sw.grid[-1])
     out = []
     for j in sw.positive:
-        lam_j = sw.res.eigenvalues[:, j]
+        w_j = np.abs(sw.res.eigenvalues[:, j].imag)
         for k in range(1, sw.settings.harmonics + 1):
-            om = _tongue_centre(sw.grid, np.abs(lam_j.imag), k)
+            om = _tongue_centre(sw.grid, w_j, k)
             if om is None:
                 continue
-            a = np.interp(om, sw.grid, lam_j.real) + 1j * np.interp(om, sw.grid, lam_j.imag)
+            a = sw.eigenvalue_at(j, om)
             for _ in range(2):                   # the fixed point, from the sweep's guess
                 a, _b = sw.solver.pair_near(om, j, a, k)
                 om = 2 * abs(a.imag) / k
@@ -336,13 +336,12 @@ def order_check(sw: ZoneSweep, zones: list, fine: DirectSolver) -> None:
     lo, hi = float(sw.grid[0]), float(sw.grid[-1])
     missed = []
     for j in sw.positive:
-        lam_j = sw.res.eigenvalues[:, j]
+        w_j = np.abs(sw.res.eigenvalues[:, j].imag)
         for k in range(1, fine.n + 1):
-            om = _tongue_centre(sw.grid, np.abs(lam_j.imag), k)
+            om = _tongue_centre(sw.grid, w_j, k)
             if om is None or (j, k) in sw.faint:       # locked at n already, too weak
                 continue
-            guess = np.interp(om, sw.grid, lam_j.real) + 1j * np.interp(om, sw.grid, lam_j.imag)
-            a, _ = fine.pair_near(om, j, guess, k)
+            a, _ = fine.pair_near(om, j, sw.eigenvalue_at(j, om), k)
             om = 2 * abs(a.imag) / k                     # one step at the finer n
             if not lo <= om <= hi or not _locked(sw, fine.pair_near(om, j, a, k), om):
                 continue

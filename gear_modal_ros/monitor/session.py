@@ -27,9 +27,10 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..core.continuation import ContinuationTracker
-from ..core.lattice import LatticeTracker, StagePair
+from ..core.lattice import LatticeTracker
 from ..core.stages import StageTrackers
-from ..errors import GearModalError, SettingsError
+from ..errors import GearModalError
+from .cross_zones import stage_pair
 from .levels import START, Level
 from .prediction import ResonancePredictor
 from .settings import BY_NAME, MonitorSettings
@@ -159,21 +160,10 @@ def basis_tracker(model, n: int, zones=None):
     per pair of ``zones.cross_stage_pairs`` (:class:`~..core.lattice.LatticeTracker`)."""
     if not model.is_drivetrain:
         return ContinuationTracker(model.system().elastic(), n)
-    scales = model.stage_scales()
     reds = {st: model.stage_model(st).system().elastic() for st in model.stages}
-    pairs = {}
-    for p in (zones.pairs() if zones is not None else []):
-        a, _, b = p.partition(':')
-        for st in (a, b):
-            if st not in reds:
-                raise SettingsError(f'cross_stage_pairs: {p!r}: no stage {st!r} in the model '
-                                    f'(stages: {", ".join(model.stages)})')
-        m = zones.lattice_harmonics
-        try:
-            pairs[p] = LatticeTracker(StagePair(reds[a], reds[b], m, m, scales[b] / scales[a]))
-        except ValueError as exc:
-            raise SettingsError(f'cross_stage_pairs: {p!r}: {exc}') from None
-    return StageTrackers(reds, scales, n, pairs)
+    pairs = {p: LatticeTracker(stage_pair(model, p, zones.lattice_harmonics, reds)[0])
+             for p in (zones.pairs() if zones is not None else [])}
+    return StageTrackers(reds, model.stage_scales(), n, pairs)
 
 
 def _lattice(settings: MonitorSettings) -> tuple:

@@ -23,8 +23,8 @@ from ..core.stability import exact_noise_floor, floquet_growth_rate, hill_noise_
 from ..core.system import ElasticReduction
 from .settings import ZoneSettings
 
-__all__ = ['ZoneSweep', 'DirectSolver', 'intervals', 'edge', 'harmonic_cause', 'pair_cause',
-           'positive_label', 'lock_split', 'mesh_shares', 'driving_meshes']
+__all__ = ['ZoneSweep', 'DirectSolver', 'intervals', 'grid_edges', 'edge', 'harmonic_cause',
+           'pair_cause', 'positive_label', 'lock_split', 'mesh_shares', 'driving_meshes']
 
 SHARE_SHOWN = 0.1           # meshes (or planet groups) with less of the coupling go unnamed
 PARTNER_SHARE = 0.05        # a locked partner holds at least this of mode j + 1 (its block -k)
@@ -34,6 +34,20 @@ def intervals(mask: np.ndarray):
     """(start, stop) index pairs of True runs."""
     d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0] - 1))
+
+
+def grid_edges(grid: np.ndarray, y: np.ndarray, i0: int, i1: int, thr: float
+               ) -> tuple[float, float]:
+    """(lo, hi) of the run i0..i1 of ``y < thr`` on ``grid``: where y crosses ``thr``,
+    linear between grid points (y: ln NF), the grid's end where the run reaches it."""
+    last = len(grid) - 1
+
+    def cross(a, b):
+        t = (y[a] - thr) / (y[a] - y[b]) if y[a] != y[b] else 0.5
+        return float(grid[a] + t * (grid[b] - grid[a]))
+    lo = float(grid[0]) if i0 == 0 else cross(i0 - 1, i0)
+    hi = float(grid[-1]) if i1 == last else cross(i1, i1 + 1)
+    return lo, hi
 
 
 class DirectSolver:
@@ -126,6 +140,13 @@ class ZoneSweep:
     #: (label, k) of the faint principal tongues (locked at n, too weak to be zones)
     faint: set = field(default_factory=set)
     _exact: dict = field(default_factory=dict, repr=False)
+
+    def eigenvalue_at(self, j: int, om: float) -> complex:
+        """Label j's basis eigenvalue at ``om`` interpolated on the sweep (a guess for the
+        solves near it)."""
+        lam = self.res.eigenvalues[:, j]
+        return complex(np.interp(om, self.grid, lam.real) + 1j * np.interp(om, self.grid,
+                                                                             lam.imag))
 
     @property
     def ref(self) -> np.ndarray:

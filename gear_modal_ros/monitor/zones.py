@@ -37,8 +37,8 @@ from .regions import (EDGE_RTOL, instability_zones, narrow_principal_zones, orde
                       principal_zones)
 from .settings import ZoneSettings
 from .zone_data import ZONE_KINDS, Zone, ZoneMap, zone_key
-from .zone_sweep import (DirectSolver, ZoneSweep, driving_meshes, edge, harmonic_cause, intervals,
-                         mesh_shares)
+from .zone_sweep import (DirectSolver, ZoneSweep, driving_meshes, edge, grid_edges,
+                         harmonic_cause, intervals, mesh_shares)
 
 __all__ = ['Zone', 'ZoneMap', 'ZONE_KINDS', 'build_zone_map', 'zone_key', 'TRUNCATION_DN']
 
@@ -124,13 +124,7 @@ def _modulation_zone(sw: ZoneSweep, j: int, k: int, y, i0: int, i1: int, thr: fl
     cause, partner = harmonic_cause(j, k, om, sw.res.eigenvalues[i_best], sw.ref, sw.elastic)
     if partner is not None or y[i_best] >= thr:
         return None
-    grid, last = sw.grid, len(sw.grid) - 1
-
-    def cross(a, b):                 # linear in ln NF between the grid points a, b
-        t = (y[a] - thr) / (y[a] - y[b]) if y[a] != y[b] else 0.5
-        return float(grid[a] + t * (grid[b] - grid[a]))
-    lo = float(grid[0]) if i0 == 0 else cross(i0 - 1, i0)
-    hi = float(grid[-1]) if i1 == last else cross(i1, i1 + 1)
+    lo, hi = grid_edges(sw.grid, y, i0, i1, thr)
     return Zone('modulation', j + 1, k, lo, hi, om, cause.replace(
         'parametric modulation, no family coincidence',
         'frequency modulation, no family coincidence'), nf_min=float(np.exp(y[i_best])),
@@ -223,11 +217,8 @@ def _recheck(sw: ZoneSweep, fine: DirectSolver, z: Zone) -> tuple[float, bool]:
         def f(w):
             return float(np.log(fine.basis(w).nf[j, n2 + z.harmonic])) - thr
     else:
-        lam_j = sw.res.eigenvalues[:, j]
-
         def f(w):                       # the pair alone: a sparse solve near it at n + dn
-            guess = np.interp(w, sw.grid, lam_j.real) + 1j * np.interp(w, sw.grid, lam_j.imag)
-            a, b = fine.pair_near(w, j, guess, z.harmonic)
+            a, b = fine.pair_near(w, j, sw.eigenvalue_at(j, w), z.harmonic)
             return abs(a.real - b.real) - float(sw.hill_floor(w))
     sign = -1.0 if z.kind == 'parametric' else 1.0      # "inside" is f < 0 or f > 0
     if sign * f(z.omega_worst_rad_s) <= 0:
