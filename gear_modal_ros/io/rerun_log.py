@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.levels import START, Level, level_name
-from ..monitor.zone_data import edge_decimals
+from ..monitor.zone_data import edge_decimals, stage_name
 from ..units import TWO_PI
 
 __all__ = ['RerunLogger', 'blueprint', 'CampbellAxes', 'MESH_ORDERS']
@@ -548,7 +548,7 @@ class RerunLogger:
                 names=names, colors=[mode_color(i) for i in range(len(names))], widths=1.5))
         for j in self.modes:
             ks = self._harmonics(n)
-            series = ([f'{_stage_short(st)} k={k:+d}' for st in self.stages for k in ks]
+            series = ([f'{stage_name(st)} k={k:+d}' for st in self.stages for k in ks]
                       or [f'k={k:+d}' for k in ks])
             self._log_static(f'nf/mode_{j}', rr.SeriesLines(
                 names=series, widths=1.0, colors=[mode_color(i) for i in range(len(series))]))
@@ -788,12 +788,8 @@ def _order_specs(orders, scales=None) -> list:
     speed', '2 x high speed mesh')."""
     if not scales or len(scales) < 2:
         return [(float(k), f'{k}x', f'{k} x mesh') for k in orders]
-    return [(k * float(c), f'{k}x {_stage_short(st)}', f'{k} x {_stage_short(st)} mesh')
+    return [(k * float(c), f'{k}x {stage_name(st)}', f'{k} x {stage_name(st)} mesh')
             for st, c in scales.items() for k in orders]
-
-
-def _stage_short(stage: str) -> str:
-    return stage.replace('_', ' ')
 
 
 def _nf_tabs(modes, k_max, stages, pairs, whole, x_all) -> list:
@@ -807,7 +803,7 @@ def _nf_tabs(modes, k_max, stages, pairs, whole, x_all) -> list:
                                   time_ranges=whole, axis_x=x_all)
     return ([view('/nf/worst', f'log10 NF per mode, worst harmonic 0 < |k| <= {k_max} (below '
                   'the warn line: in a zone)')]
-            + [view(f'/nf/stage/{st}', f'log10 NF per mode, {_stage_short(st)} stage')
+            + [view(f'/nf/stage/{st}', f'log10 NF per mode, {stage_name(st)} stage')
                for st in stages]
             + [view(f'/nf/cross/{p}', f'log10 NF per mode, cross-stage {p.replace(":", " x ")} '
                     '(k1 k2 != 0)') for p in pairs]

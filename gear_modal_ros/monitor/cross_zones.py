@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core.lattice import LatticeTracker, StagePair
 from ..errors import SettingsError
-from .zone_data import Zone
+from .zone_data import Zone, stage_name
 from .zone_sweep import grid_edges, intervals
 
 __all__ = ['CrossSweep', 'stage_pair', 'cross_sweep', 'cross_zones', 'LOCK_NF']
@@ -115,7 +115,7 @@ def _zone(sw, j, k1, k2, y, i0, i1, thr, a, b, reference_hz, rigid) -> Zone:
     lo, hi = grid_edges(grid, y, i0, i1, thr)
     iw = i0 + int(np.argmin(y[i0:i1 + 1]))
     mode = j + rigid + 1
-    cause = (f'cross-stage {a.replace("_", " ")} x {b.replace("_", " ")}: w{mode} '
+    cause = (f'cross-stage {stage_name(a)} x {stage_name(b)}: w{mode} '
              f'{k1:+d} Omega_{a} {k2:+d} Omega_{b} (combination, two-frequency analysis)')
     return Zone('parametric', mode, k1, lo, hi, float(grid[iw]), cause,
                 nf_min=float(np.exp(y[iw])), mode_hz=float(reference_hz[j + rigid]),

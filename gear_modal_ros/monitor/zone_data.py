@@ -14,8 +14,8 @@ import numpy as np
 
 from .settings import ZoneSettings
 
-__all__ = ['Zone', 'ZoneMap', 'DrivetrainZoneMap', 'zone_key', 'ZONE_KINDS', 'stage_text',
-           'edge_decimals']
+__all__ = ['Zone', 'ZoneMap', 'DrivetrainZoneMap', 'zone_key', 'ZONE_KINDS', 'stage_name',
+           'stage_text', 'edge_decimals']
 
 def edge_decimals(lo: float, hi: float) -> int:
     """Decimals that tell a zone's edges apart in a table or a message: 1, up to 4 for a
@@ -217,9 +217,14 @@ def zone_key(model_hash: str, settings: ZoneSettings) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def stage_name(stage: str) -> str:
+    """A stage's name in words: ``high_speed`` -> ``high speed``."""
+    return stage.replace('_', ' ')
+
+
 def stage_text(stage: str) -> str:
     """A stage's name in messages: ``high_speed`` -> ``high speed stage``."""
-    return f'{stage.replace("_", " ")} stage'
+    return f'{stage_name(stage)} stage'
 
 
 @dataclass
