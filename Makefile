@@ -18,7 +18,7 @@ $(STAMP): setup.py setup.cfg package.xml requirements.txt
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps -e .
 	$(PY) -c "import gear_modal_ros, numpy, scipy, yaml, rclpy; print('set-up ok:', gear_modal_ros.__file__)"
-	$(PY) -c "from gear_modal_ros.model.generators import warm_up; warm_up(); print('compiled kernels cached')"
+	$(PY) -c "from gear_modal_ros.model.generators import warm_up; warm_up(); from gear_modal_ros.monitor.decision import load_kernels; load_kernels(); print('compiled kernels cached')"
 	-$(VENV)/bin/rerun analytics disable > /dev/null 2>&1
 	touch $@
 

@@ -365,6 +365,12 @@ class BagWriter:
         BagError
             The next file of a rotation could not be created (then every later write too).
         """
+        self.write_many(topic, type_name, [(data, log_time_ns, publish_time_ns)], reliable)
+
+    def write_many(self, topic: str, type_name: str, messages, reliable: bool = True):
+        """Add serialized messages of one topic, in order: ``(data, log_time_ns,
+        publish_time_ns or None)`` each (a replay's recorded inputs, in batches); as
+        :meth:`write`, once per batch for the lock and the bookkeeping."""
         with self._lock:
             if self.closed:
                 return
@@ -372,30 +378,52 @@ class BagWriter:
                 raise self._failed
             if topic not in self.topics:
                 self.add_topic(topic, type_name, reliable)
-            self._w.add_message(channel_id=self._channels[topic], log_time=int(log_time_ns),
-                                data=data, publish_time=int(publish_time_ns or log_time_ns),
-                                sequence=self._seq)
-            self._seq += 1
-            self.topics[topic].count += 1
-            f = self.files[-1]
-            f.count += 1
-            f.start_ns = log_time_ns if f.start_ns is None else min(f.start_ns, log_time_ns)
-            f.end_ns = log_time_ns if f.end_ns is None else max(f.end_ns, log_time_ns)
+            i = 0
+            while i < len(messages):
+                i = self._add(topic, messages, i)
+                self._rotate_if_full()
+
+    def _add(self, topic: str, messages, i: int) -> int:
+        """Messages from index ``i`` on, until the file is full; the index after the last."""
+        add, cid, f = self._w.add_message, self._channels[topic], self.files[-1]
+        start = i
+        lo = hi = None
+        while i < len(messages):
+            data, t_ns, pub_ns = messages[i]
+            t_ns = int(t_ns)
+            add(channel_id=cid, log_time=t_ns, data=data, publish_time=int(pub_ns or t_ns),
+                sequence=self._seq + i - start)
+            lo = t_ns if lo is None or t_ns < lo else lo
+            hi = t_ns if hi is None or t_ns > hi else hi
+            i += 1
             if self._fh.tell() >= self.max_bytes:
-                try:
-                    self._finish_file()
-                except OSError as exc:          # the footer did not fit: no further file
-                    self._failed = BagError(f'{self.dir}: finishing {f.path} failed '
-                                            f'({exc.strerror or exc}); later messages not '
-                                            'recorded')
-                    raise self._failed from None
-                try:
-                    self._open_next()
-                except BagError as exc:
-                    self._failed = exc
-                    raise
-                finally:
-                    self._write_metadata()
+                break
+        self._seq += i - start
+        self.topics[topic].count += i - start
+        f.count += i - start
+        if lo is not None:
+            f.start_ns = lo if f.start_ns is None else min(f.start_ns, lo)
+            f.end_ns = hi if f.end_ns is None else max(f.end_ns, hi)
+        return i
+
+    def _rotate_if_full(self):
+        """A new file beyond ``max_bytes`` (the footer of this one written first)."""
+        f = self.files[-1]
+        if self._fh.tell() >= self.max_bytes:
+            try:
+                self._finish_file()
+            except OSError as exc:          # the footer did not fit: no further file
+                self._failed = BagError(f'{self.dir}: finishing {f.path} failed '
+                                        f'({exc.strerror or exc}); later messages not '
+                                        'recorded')
+                raise self._failed from None
+            try:
+                self._open_next()
+            except BagError as exc:
+                self._failed = exc
+                raise
+            finally:
+                self._write_metadata()
 
     def _metadata(self) -> dict:
         """metadata.yaml content, version 9, as rosbag2 Jazzy writes it

@@ -254,6 +254,8 @@ class RerunLogger:
 
     FINISH_TIMEOUT_S = 3.0      # compacting a closed live part (inside the node's 5 s close)
     FLUSH_TICK_S = 2.0          # batching tick, wall clock and log time
+    OFFLINE_FLUSH_S = 60.0      # a replay's flush in log time (each costs ~2 ms; 1 min of
+                                # log time is well under a MiB)
     OMEGA_PERIOD_S = 0.1        # speed at 10 Hz of log time (the bag has every sample)
     NOW_PERIOD_S = 1.0          # operating point on the Campbell diagram at 1 Hz
     THRESHOLD_PERIOD_S = 2.0    # the NF threshold lines: a point per batching tick
@@ -295,6 +297,9 @@ class RerunLogger:
         self._part_start_ns = None
         self._t0_ns: int | None = None          # first log time: origin of the run time
         self._last_ns: dict[str, int] = {}      # rate limits in log time: what -> last time
+        # scalar series buffered as columns: entity -> ([t_ns], [values]); one send_columns
+        # per entity and flush instead of a log call per row (~0.1 ms each)
+        self._cols: dict[str, tuple[list, list]] = {}
         self._open_part()
 
     # ---- parts, time, static content
@@ -329,11 +334,33 @@ class RerunLogger:
         return True
 
     def _time(self, t_ns: int):
+        """Log time ``t_ns`` for the next log calls (a new part, a flush when due)."""
+        self._advance(t_ns)
+        self.rec.set_time('time', timestamp=np.datetime64(int(t_ns), 'ns'))
+
+    def _scalars(self, entity: str, t_ns: int, values):
+        """A row of the scalar series ``entity`` at ``t_ns``, sent with the next flush."""
+        self._advance(t_ns)
+        ts, rows = self._cols.setdefault(entity, ([], []))
+        ts.append(int(t_ns))
+        rows.append(np.asarray(values, float).ravel())
+
+    def _send_columns(self):
+        """The buffered scalar rows to the recording: one ``send_columns`` per entity."""
+        rr, cols, self._cols = self.rr, self._cols, {}
+        for entity, (ts, rows) in cols.items():
+            lengths = [len(r) for r in rows]
+            self.rec.send_columns(
+                entity, indexes=[rr.TimeColumn('time', timestamp=np.array(ts, 'datetime64[ns]'))],
+                columns=rr.Scalars.columns(scalars=np.concatenate(rows)).partition(lengths))
+
+    def _advance(self, t_ns: int):
         if self._t0_ns is None:
             self._t0_ns = t_ns
         if self._part_start_ns is None:
             self._part_start_ns = t_ns
         elif self.rotate_s > 0 and (t_ns - self._part_start_ns) * 1e-9 >= self.rotate_s:
+            self._send_columns()                # the rows before the new part's start
             self.rec.flush()
             self.rec.disconnect()
             if not self.write_footer:          # off the monitoring thread: it may take a while
@@ -343,17 +370,18 @@ class RerunLogger:
                 self._finishing = [t for t in self._finishing if t.is_alive()] + [th]
             self._open_part()
             self._part_start_ns = t_ns
-        if self._due('flush', t_ns, self.FLUSH_TICK_S):
+        if self._due('flush', t_ns, self.OFFLINE_FLUSH_S if self.flush_timeout_s > 0
+                      else self.FLUSH_TICK_S):
             # also flush by log time: a fast replay would otherwise queue ~1 tick of data per
             # wall-clock tick (tens of MiB); blocking gives the producer back-pressure
             try:
+                self._send_columns()
                 self.rec.flush(timeout_sec=self.flush_timeout_s)
             except Exception as exc:  # noqa: BLE001 - full or stalled storage
                 if self.flush_timeout_s > 0:
                     self.flush_timeout_s = 0.0          # never wait again
                     raise RuntimeError(f'Rerun log stalled ({exc}); no longer waiting for '
                                        'it') from None
-        self.rec.set_time('time', timestamp=np.datetime64(int(t_ns), 'ns'))
 
     def _harmonics(self, n: int):
         km = min(self.k_max, n)
@@ -567,8 +595,7 @@ class RerunLogger:
         caller already asked :meth:`omega_due`)."""
         if not (due or self.omega_due(t_ns)):
             return
-        self._time(t_ns)
-        self.rec.log('speed', self.rr.Scalars([omega, omega * self.rpm_per_rad_s]))
+        self._scalars('speed', t_ns, (omega, omega * self.rpm_per_rad_s))
 
     def log_basis(self, t_ns: int, basis):
         """NF now (log10, per mode and harmonic, the worst, the thresholds) and the operating
@@ -576,19 +603,19 @@ class RerunLogger:
         rr = self.rr
         if self._ref_hz is None:
             self._style_nf(basis.reference_hz, basis.n)
-        self._time(t_ns)
         idx = np.asarray(self.modes) - 1
         cols = basis.n + np.asarray(self._harmonics(basis.n))
         nf = basis.nf if self.stages else basis.nf[None]           # (S, 2N, 2n+1)
         lg = np.log10(np.clip(nf[:, idx][:, :, cols], *NF_CLIP))   # (S, modes, harmonics)
         for row, j in enumerate(self.modes):
-            self.rec.log(f'nf/mode_{j}', rr.Scalars(lg[:, row].ravel()))
+            self._scalars(f'nf/mode_{j}', t_ns, lg[:, row])
         for i, st in enumerate(self.stages):
-            self.rec.log(f'nf/stage/{st}', rr.Scalars(lg[i].min(axis=1)))
-        self.rec.log('nf/worst', rr.Scalars(lg.min(axis=(0, 2))))
+            self._scalars(f'nf/stage/{st}', t_ns, lg[i].min(axis=1))
+        self._scalars('nf/worst', t_ns, lg.min(axis=(0, 2)))
         for pair, b in getattr(basis, 'cross', {}).items():
             rigid = len(basis.reference_hz) - b.nf.shape[0]     # lattice: elastic labels
-            self.rec.log(f'nf/cross/{pair}', rr.Scalars(_cross_worst(b, idx - rigid)))
+            self._scalars(f'nf/cross/{pair}', t_ns, _cross_worst(b, idx - rigid))
+        self._time(t_ns)
         if self._due('thresholds', t_ns, self.THRESHOLD_PERIOD_S):
             self.rec.log('nf/thresholds', rr.Scalars(np.log10([self.nf_warn, self.nf_error])))
         if self.axes is not None and self._due('now', t_ns, self.NOW_PERIOD_S):
@@ -663,6 +690,7 @@ class RerunLogger:
         """Flush and close the recording (blocks until the file sink has it)."""
         if not self.closed:
             self.closed = True
+            self._send_columns()
             self.rec.flush()
             self.rec.disconnect()
             if not self.write_footer:

@@ -24,14 +24,20 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, replace
 
+import numpy as np
+
 from ..units import RPM_PER_RAD_S, TWO_PI
+from .decision import (MODE_FIELDS, ZONE_FIELDS, ZoneTable, decide_rows, load_kernels,
+                       margin_entry)
 from .levels import Level
 from .settings import PredictionSettings
 from .trend import SpeedTrend, Trend
 from .zone_data import edge_decimals
 from .zones import Zone, ZoneMap
 
-__all__ = ['WarningRecord', 'ModeState', 'ResonancePredictor', 'margin_and_entry']
+__all__ = ['WarningRecord', 'ModeState', 'Decision', 'ResonancePredictor', 'margin_and_entry']
+
+_LEVELS = tuple(Level)                  # Level by its value (the kernel's codes)
 
 
 
@@ -130,18 +136,12 @@ def margin_and_entry(zone: Zone, omega: float, rate: float, steady: bool
                      ) -> tuple[float, float, bool]:
     """Signed margin (positive outside, minus the depth inside), time to entry, inside flag.
 
-    The time to entry is infinite when moving away or steady (no significant trend).
+    The time to entry is infinite when moving away or steady (no significant trend). The
+    state machine's own rule (:func:`.decision.margin_entry`).
     """
-    lo, hi = zone.omega_lo_rad_s, zone.omega_hi_rad_s
-    if lo <= omega <= hi:
-        return -min(omega - lo, hi - omega), 0.0, True
-    if omega < lo:
-        margin = lo - omega
-        tte = margin / rate if (rate > 0 and not steady) else math.inf
-    else:
-        margin = omega - hi
-        tte = margin / -rate if (rate < 0 and not steady) else math.inf
-    return margin, tte, False
+    margin, tte, inside = margin_entry(zone.omega_lo_rad_s, zone.omega_hi_rad_s, float(omega),
+                                       float(rate), bool(steady))
+    return float(margin), float(tte), bool(inside)
 
 
 @dataclass(eq=False)
@@ -186,6 +186,83 @@ class ModeState:
     inside: tuple = ()
 
 
+class Decision:
+    """One evaluation of the predictor's state machine (:meth:`ResonancePredictor.decide_lazy`):
+    the levels at once, the :class:`ModeState` objects when first asked for.
+
+    Attributes
+    ----------
+    t_s : float
+    trend : Trend or None
+        None: STALE.
+    modes : list of int
+        The elastic modes, in the order of ``levels``.
+    levels : ndarray of int, shape (modes,)
+        Each mode's reported level.
+    zones_changed : bool
+        A zone was entered or left (so there are zone events).
+    """
+
+    def __init__(self, pred, tab: ZoneTable, t_s: float, trend, res, zres, nf, was_inside,
+                 inside, stale_text: str):
+        self.t_s, self.trend, self._tab, self.modes = t_s, trend, tab, tab.modes
+        self._res, self._zres, self._nf = res, zres, nf
+        self._was, self._inside, self._stale_text = was_inside, inside, stale_text
+        self._horizon_s = pred.settings.horizon_s
+        self.levels = res[:, 1].astype(int)
+        self.zones_changed = trend is not None and bool((was_inside != inside).any())
+        self._states = None
+
+    @property
+    def states(self) -> list[ModeState]:
+        """One :class:`ModeState` per elastic mode (built at the first access)."""
+        if self._states is None:
+            self._states = [self._state(i, mode) for i, mode in enumerate(self._tab.modes)]
+        return self._states
+
+    def _state(self, i: int, mode: int) -> ModeState:
+        tab, tr, t = self._tab, self.trend, self.t_s
+        zm = tab.zone_map
+        if tr is None:
+            return ModeState(mode, Level.STALE, Level.STALE, t, tr, zm,
+                             stale_text=self._stale_text)
+        res, zres, nf = self._res[i], self._zres, self._nf
+        a, b = tab.mode_rows[i]
+        zr = zres[a:b]
+        info = [f'{tab.zones[a + z].cause}: {_LEVELS[int(zr[z, 2])].name} (outside monitored '
+                'range)' for z in np.flatnonzero((zr[:, 4] != 0) & (zr[:, 2] > 0))]
+        best = None
+        if res[2] >= 0:
+            z = int(res[2])
+            margin, tte = float(zres[z, 0]), float(zres[z, 1])
+            lev = _LEVELS[int(res[3])]
+            best = ((int(lev), -tte, -margin), tab.zones[z], margin, tte, float(nf[z]), lev,
+                    bool(zres[z, 4]))
+        inside_now = set(tab.index[a:b][self._inside[a:b]].tolist())
+        st = ModeState(mode, _LEVELS[int(res[1])], _LEVELS[int(res[0])], t, tr, zm, best,
+                       info, inside=tuple(sorted(inside_now)))
+        was = set(tab.index[a:b][self._was[a:b]].tolist())
+        st.event, st.event_zone, st.zone_events = self._zone_event(zm, inside_now, was, st)
+        return st
+
+    def _zone_event(self, zm, inside_now: set, was: set, st: ModeState):
+        """(event, zone cause, [(event, zone)]): the mode's event (entered, inside, left a
+        zone, or approaching the state's zone) and every zone entered or left."""
+        zones = zm.zones
+        entered, left = sorted(inside_now - was), sorted(was - inside_now)
+        every = [('entered', zones[i]) for i in entered] + [('left', zones[i]) for i in left]
+        if entered:
+            return 'entered', zones[entered[0]].cause, every
+        if inside_now:
+            return 'inside', zones[min(inside_now)].cause, every
+        if left:
+            return 'left', zones[left[0]].cause, every
+        if st.best is not None and (st.best[3] <= self._horizon_s
+                                    or st.level >= Level.WARN and not st.best[6]):
+            return 'approaching', st.best[1].cause, every
+        return '', '', every
+
+
 class ResonancePredictor:
     """Turns timestamped mesh-frequency samples into graded per-mode states.
 
@@ -216,11 +293,13 @@ class ResonancePredictor:
         self._pending_jump: list = []
         self.accepted_jumps = 0
         self.last_trend: Trend | None = None
-        self._near: set[int] = set()            # zones whose alarm band is set (by index)
-        self._inside: dict[int, set[int]] = {}   # mode -> zones (by index) Omega is inside
-        self._level: dict[int, Level] = {}
-        self._lower_since: dict[int, float | None] = {}
-        self._zones_of: dict[int, list] | None = None     # per mode: the zones that can warn
+        # the state machine's arrays (decision.decide_rows): the zones that can warn, their
+        # alarm bands, each mode's level and the start of its lower level (rebuilt by use())
+        self._table: ZoneTable | None = None
+        self._near = np.zeros(0, np.int8)
+        self._params = np.zeros(8)
+        self._mstate: dict[int, tuple[float, float]] = {}  # mode -> (level, since): carried
+        load_kernels()                          # not on the first sample's path
 
     def use(self, zone_map: ZoneMap, settings: PredictionSettings, mesh_per_shaft: float):
         """Continue with a new zone map and settings (a rebuilt model, changed thresholds).
@@ -233,9 +312,8 @@ class ResonancePredictor:
         self.mesh_per_shaft = float(mesh_per_shaft)
         self.trend.window_s = float(settings.window_s)
         self.trend.pairs = settings.trend_pairs
-        self._near.clear()
-        self._inside.clear()
-        self._zones_of = None
+        self._save_levels()
+        self._table = None
 
     # --- input
     def check_sample(self, t_s, omega_rad_s) -> str | None:
@@ -324,21 +402,6 @@ class ResonancePredictor:
     def rpm(self, omega_rad_s: float) -> float:
         return omega_rad_s / self.mesh_per_shaft * RPM_PER_RAD_S
 
-    def _zone_level(self, z: Zone, inside: bool, near: bool, tte: float, nf_now: float,
-                    was_error: bool) -> Level:
-        s = self.settings
-        if near and not inside:
-            return Level.WARN                # at the edge: within the deadband
-        if inside:
-            if z.kind == 'instability' or z.kind == 'principal' and z.margin <= 0:
-                return Level.ERROR
-            # hysteresis on NF too: once ERROR, NF must recover past nf_error * nf_hysteresis
-            limit = s.nf_error * (s.nf_hysteresis if was_error else 1.0)
-            if z.kind == 'parametric' and nf_now < limit:
-                return Level.ERROR
-            return Level.WARN
-        return Level.WARN if tte <= s.horizon_s else Level.OK
-
     def evaluate(self, t_now_s: float) -> tuple[list[WarningRecord], WarningRecord]:
         """Graded states at ``t_now_s``: one record per elastic mode and the overall one."""
         return self.records(self.decide(t_now_s))
@@ -347,22 +410,53 @@ class ResonancePredictor:
         """The state machine's step at ``t_now_s`` (levels, alarm bands, zones inside): what
         :meth:`evaluate` does without building the records (:meth:`records` builds them
         from these states, any time later)."""
-        s, zm = self.settings, self.zone_map
+        return self.decide_lazy(t_now_s).states
+
+    def decide_lazy(self, t_now_s: float) -> 'Decision':
+        """:meth:`decide` with the :class:`ModeState` objects built only when asked for (the
+        levels and whether a zone was entered or left are known at once)."""
+        s = self.settings
         stale = self.last_valid_t is None or t_now_s - self.last_valid_t > s.stale_s
         tr: Trend | None = None if stale else self.trend.estimate()
         self.last_trend = tr
-        if self._zones_of is None:
-            self._zones_of = self._relevant_zones()
-        states = []
-        for mode in zm.modes:
-            if tr is None:
-                self._level[mode] = Level.STALE
-                self._lower_since[mode] = None
-                states.append(ModeState(mode, Level.STALE, Level.STALE, t_now_s, tr, zm,
-                                        stale_text=self._stale_text(t_now_s)))
-            else:
-                states.append(self._decide_mode(mode, tr, t_now_s))
-        return states
+        tab = self._ensure_table()
+        row, out_m, out_z = self._row
+        row[0, 0], row[0, 5] = t_now_s, tr is None
+        if tr is not None:
+            row[0, 1:5] = (tr.omega_rad_s, tr.rate_rad_s2, tr.steady,
+                           tr.samples < self.trend.min_samples)
+        nf = tab.nf_inside(row[:, 1]) if tr is not None else self._no_nf
+        decide_rows(tab.table, self._params, row, nf, self._near, self._levels, out_m, out_z)
+        was = self._inside_rows
+        if tr is not None:
+            self._inside_rows = out_z[0, :, 3] != 0
+        return Decision(self, tab, t_now_s, tr, out_m[0].copy(), out_z[0].copy(), nf[0].copy(),
+                        was, self._inside_rows, self._stale_text(t_now_s) if tr is None else '')
+
+    def _ensure_table(self) -> ZoneTable:
+        """The kernel's zone table for the map in use (built after :meth:`use`); the modes'
+        levels and holds carry over, the alarm bands start clear."""
+        if self._table is None:
+            zm, s = self.zone_map, self.settings
+            self._table = ZoneTable(zm, list(zm.modes), self._relevant_zones())
+            self._near = np.zeros(len(self._table), np.int8)
+            self._params = np.array([s.alarm_deadband_rad_s, s.alarm_deadband_frac,
+                                     s.nf_error, s.nf_hysteresis, s.horizon_s, s.clear_s,
+                                     *s.monitored_range(zm.omega_range)], float)
+            self._levels = np.array([self._mstate.get(m, (-1.0, math.nan))
+                                     for m in self._table.modes], float).reshape(-1, 2)
+            nz, nm = len(self._table), len(self._table.modes)
+            self._row = (np.zeros((1, 6)), np.zeros((1, nm, len(MODE_FIELDS))),
+                         np.zeros((1, nz, len(ZONE_FIELDS))))
+            self._no_nf = np.full((1, nz), np.nan)
+            self._inside_rows = np.zeros(nz, bool)       # the zones Omega was inside
+        return self._table
+
+    def _save_levels(self):
+        """Keep each mode's level and hold across a table rebuild."""
+        if self._table is not None:
+            self._mstate = {m: (float(lv), float(since)) for m, (lv, since)
+                            in zip(self._table.modes, self._levels)}
 
     def _relevant_zones(self) -> dict[int, list]:
         """Per mode, the zones that can warn: [(index, zone, in the monitored range)] (a
@@ -373,42 +467,6 @@ class ResonancePredictor:
                                       and z.margin >= self.settings.margin_warn):
                 out[z.mode].append((zi, z, self.monitored_zone(z)))
         return out
-
-    def _decide_mode(self, mode: int, tr: Trend, t_now: float) -> ModeState:
-        s, zm = self.settings, self.zone_map
-        om, rate, steady = tr.omega_rad_s, tr.rate_rad_s2, tr.steady
-        in_range = self._monitored(om, om)
-        deadband = max(s.alarm_deadband_rad_s, s.alarm_deadband_frac * om)
-        was_error = self._level.get(mode) == Level.ERROR
-        best = None                          # (level, -tte, -margin) ordering
-        info, inside_now = [], set()
-        for zi, z, monitored in self._zones_of[mode]:
-            margin, tte, inside = margin_and_entry(z, om, rate, steady)
-            if inside:
-                inside_now.add(zi)
-            # alarm band: set within one deadband of the zone, cleared only two deadbands out
-            near = margin <= (2.0 if zi in self._near else 1.0) * deadband
-            if near:
-                self._near.add(zi)
-            else:
-                self._near.discard(zi)
-            # NF matters to the level only inside a parametric zone (else: at record time)
-            nf_now = (zm.zone_nf(z, om) if inside and z.kind == 'parametric' else math.nan)
-            lev = self._zone_level(z, inside, near, tte, nf_now, was_error)
-            informational = not (in_range and monitored)
-            if informational and lev > Level.OK:
-                info.append(f'{z.cause}: {lev.name} (outside monitored range)')
-                lev = Level.OK
-            key = (int(lev), -tte, -margin)
-            if best is None or key > best[0]:
-                best = (key, z, margin, tte, nf_now, lev, informational)
-        raw = Level.OK if best is None else best[5]
-        if tr.samples < self.trend.min_samples:   # too few samples to reject a glitch
-            raw = min(raw, Level.WARN)
-        level = self._filtered(mode, raw, t_now)
-        st = ModeState(mode, level, raw, t_now, tr, zm, best, info, inside=tuple(inside_now))
-        st.event, st.event_zone, st.zone_events = self._zone_event(mode, inside_now, st)
-        return st
 
     def records(self, states: list[ModeState]) -> tuple[list[WarningRecord], WarningRecord]:
         """The records of :meth:`decide`'s states: one per mode and the overall one."""
@@ -453,41 +511,6 @@ class ResonancePredictor:
         if tr.samples < self.trend.min_samples:
             rec.message += f' (warming up: {tr.samples} samples)'
         return rec
-
-    def _zone_event(self, mode: int, inside_now: set, st: ModeState):
-        """(event, zone cause, [(event, zone)]): the mode's event (entered, inside, left a
-        zone, or approaching the state's zone) and every zone entered or left."""
-        was = self._inside.get(mode, set())
-        self._inside[mode] = inside_now
-        zones = self.zone_map.zones
-        entered, left = sorted(inside_now - was), sorted(was - inside_now)
-        every = [('entered', zones[i]) for i in entered] + [('left', zones[i]) for i in left]
-        if entered:
-            return 'entered', zones[entered[0]].cause, every
-        if inside_now:
-            return 'inside', zones[min(inside_now)].cause, every
-        if left:
-            return 'left', zones[left[0]].cause, every
-        if st.best is not None and (st.best[3] <= self.settings.horizon_s
-                                    or st.level >= Level.WARN and not st.best[6]):
-            return 'approaching', st.best[1].cause, every
-        return '', '', every
-
-    def _filtered(self, mode: int, raw: Level, t_now: float) -> Level:
-        """Escalate at once; de-escalate only after the lower level held for clear_s."""
-        cur = self._level.get(mode)
-        if cur is None or cur == Level.STALE or raw >= cur:
-            self._level[mode] = raw
-            self._lower_since[mode] = None
-            return raw
-        since = self._lower_since.get(mode)
-        if since is None:
-            self._lower_since[mode] = since = t_now
-        if t_now - since >= self.settings.clear_s:
-            self._level[mode] = raw
-            self._lower_since[mode] = None
-            return raw
-        return cur
 
     def _stale_text(self, t_now_s: float) -> str:
         if self.last_valid_t is None:

@@ -130,11 +130,17 @@ class PipelineStep:
         The overall level (without building the records).
     """
 
-    def __init__(self, t_s: float, states: list, predictor, changes=None, events=None):
-        self.t_s, self.states, self._predictor = t_s, states, predictor
+    def __init__(self, t_s: float, states, predictor, changes=None, events=None):
+        # states: a list, or a Decision that builds them when first asked for
+        self.t_s, self._states, self._predictor = t_s, states, predictor
         self.changes = [] if changes is None else changes
         self.events = [] if events is None else events
         self._built = None
+
+    @property
+    def states(self) -> list:
+        s = self._states
+        return s if isinstance(s, list) else s.states
 
     def _records(self):
         if self._built is None:
@@ -151,7 +157,10 @@ class PipelineStep:
 
     @property
     def level(self) -> int:
-        return int(max((st.level for st in self.states), default=0))
+        s = self._states
+        if isinstance(s, list):
+            return int(max((st.level for st in s), default=0))
+        return int(s.levels.max(initial=0))
 
 
 def basis_tracker(model, n: int, zones=None):
@@ -235,8 +244,9 @@ class MonitorPipeline:
         are built only for a change)."""
         self._last_eval_t = t_s
         pred = self.predictor
-        step = PipelineStep(t_s, pred.decide(t_s), pred)
-        levels = [(st.mode, int(st.level)) for st in step.states] + [(0, step.level)]
+        d = pred.decide_lazy(t_s)
+        step = PipelineStep(t_s, d, pred)
+        levels = list(zip(d.modes, d.levels.tolist())) + [(0, step.level)]
         if any(self._levels.get(m) != lv for m, lv in levels):
             for r in step.records + [step.overall]:
                 old = self._levels.get(r.mode)
@@ -245,7 +255,7 @@ class MonitorPipeline:
                                                     START if old is None else old, r.level,
                                                     r.message))
                     self._levels[r.mode] = r.level
-        for st in step.states:
+        for st in (step.states if d.zones_changed else ()):
             for what, z in st.zone_events:
                 om = st.trend.omega_rad_s
                 step.events.append(ZoneEvent(t_s, st.mode, pred.label(st.mode), what, z.cause,

@@ -31,8 +31,10 @@ ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 FLOAT_TYPE = 'std_msgs/msg/Float64'
 
 
-#: input messages per hand-over to the bag writer offline (the live node writes each at once)
+#: messages per hand-over to the bag writer offline (the live node writes each at once)
 INPUT_BATCH = 1000
+#: recording calls per hand-over to the Rerun writer offline
+RERUN_BATCH = 200
 
 
 class MonitorOutputs:
@@ -76,9 +78,10 @@ class MonitorOutputs:
                       'rerun': SinkThread('Rerun recording', block=not live,
                                           stuck_after_s=stuck_s) if rerun else None}
         self.unfinished: list[str] = []
-        # offline, input messages go to the bag writer in batches (one hand-over per batch)
+        # offline, messages go to the bag writer in batches (one hand-over per batch)
         self._batch_inputs = not live
         self._inputs: list[tuple] = []
+        self._rr_calls: list = []        # offline: Rerun calls waiting for their hand-over
         self.period_ns = int(diagnostics_period_s * 1e9)
         self.publish, self.log = publish, log
         base = f'{namespace.rstrip("/")}/{node_name}'
@@ -101,29 +104,33 @@ class MonitorOutputs:
     # ---- recording
     def log_input(self, topic: str, type_name: str, data: bytes, t_ns: int):
         """Record an input message as received (best-effort QoS in the bag's metadata)."""
-        if not self._batch_inputs:
-            self._bag_write(topic, type_name, data, t_ns, reliable=False)
-            return
-        self._inputs.append((topic, type_name, data, t_ns))
-        if len(self._inputs) >= INPUT_BATCH:
-            self._flush_inputs()
+        self._bag_write(topic, type_name, data, t_ns, reliable=False)
 
     def _flush_inputs(self):
-        """Hand the batched input messages to the bag writer (before any other write, so the
-        bag stays in log-time order)."""
+        """Hand the batched writes to the bag writer, in order: one hand-over per batch and
+        one :meth:`BagWriter.write_many` per run of one topic."""
         batch, self._inputs = self._inputs, []
         bag, sink = self.bag, self.sinks['bag']
         if batch and bag is not None and sink is not None:
             def write():
-                for topic, type_name, data, t_ns in batch:
-                    bag.write(topic, type_name, data, t_ns, reliable=False)
+                i = 0
+                while i < len(batch):
+                    topic, type_name, _, _, reliable = batch[i]
+                    j = i
+                    while j < len(batch) and batch[j][0] == topic:
+                        j += 1
+                    bag.write_many(topic, type_name, [(d, t, None) for _, _, d, t, _ in
+                                                      batch[i:j]], reliable=reliable)
+                    i = j
             sink.submit(write)
 
     def _bag_write(self, topic, type_name, data, t_ns, reliable=True):
-        if self._inputs:
-            self._flush_inputs()
         bag, sink = self.bag, self.sinks['bag']       # locals: close() may run meanwhile
-        if bag is not None and sink is not None:
+        if self._batch_inputs:                          # offline: batched, in order
+            self._inputs.append((topic, type_name, data, t_ns, reliable))
+            if len(self._inputs) >= INPUT_BATCH:
+                self._flush_inputs()
+        elif bag is not None and sink is not None:
             sink.submit(lambda: bag.write(topic, type_name, data, t_ns, reliable=reliable))
 
     def record(self, key: str, msg, t_ns: int):
@@ -250,8 +257,25 @@ class MonitorOutputs:
 
     def _rerun(self, fn):
         sink = self.sinks['rerun']
-        if self.rerun is not None and sink is not None:
+        if self.rerun is None or sink is None:
+            return
+        if not self._batch_inputs:
             sink.submit(fn)
+            return
+        # offline: one hand-over per RERUN_BATCH calls (a call each made the replay's thread
+        # and the sink's fight over the GIL)
+        self._rr_calls.append(fn)
+        if len(self._rr_calls) >= RERUN_BATCH:
+            self._flush_rerun()
+
+    def _flush_rerun(self):
+        calls, self._rr_calls = self._rr_calls, []
+        sink = self.sinks['rerun']
+        if calls and sink is not None:
+            def run():
+                for fn in calls:
+                    fn()
+            sink.submit(run)
 
     def close(self, timeout_s: float = 5.0) -> bool:
         """Finish the bag and the recording within ``timeout_s`` whatever the disk does.
@@ -263,6 +287,7 @@ class MonitorOutputs:
         """
         deadline = time.monotonic() + timeout_s
         self._flush_inputs()
+        self._flush_rerun()
         owners = {'bag': self.bag, 'rerun': self.rerun}
         for key, sink in self.sinks.items():
             if sink is not None:

@@ -65,6 +65,27 @@ def test_rotation_keeps_every_message(tmp_path):
     assert len(read_bag(bag).messages) == 6000
 
 
+def test_batched_writes_rotate_and_keep_order_and_times(tmp_path):
+    """write_many (a replay's recorded inputs) across file rotations: every message, in order,
+    with its log time, in each file's metadata range, and the per-file counts add up."""
+    times = [2_000_000_000 + i * 10_000_000 for i in range(4000)]
+    with BagWriter(tmp_path / 'm', max_bytes=20_000, chunk_size=4096) as w:
+        for a in range(0, 4000, 700):
+            w.write_many('/speed', 'std_msgs/msg/Float64',
+                         [(serialize_message(Float64(data=float(i))), times[i], None)
+                          for i in range(a, min(a + 700, 4000))], reliable=False)
+    bag = tmp_path / 'm'
+    files = sorted(bag.glob('*.mcap'))
+    assert len(files) >= 3
+    msgs, _ = rosbags_messages(bag)
+    assert [t for t, _ in msgs['/speed']] == times
+    np.testing.assert_array_equal([m.data for _, m in msgs['/speed']], np.arange(4000.0))
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert [f['message_count'] for f in info['files']] == [mcap_summary(f)[2]['/speed']
+                                                          for f in files]
+    assert info['message_count'] == 4000
+
+
 def test_writer_refuses_existing_bag(tmp_path):
     bag = _write(tmp_path / 'x', n=2)
     with pytest.raises(BagError, match='already there'):

@@ -176,3 +176,38 @@ def test_trend_estimator_switch_rebuilds_its_slopes():
         assert tr.estimate() == fresh.estimate(), k
     with pytest.raises(SettingsError, match='trend pairs'):
         tr.pairs = 'some'
+
+
+def _view(st):
+    best = None if st.best is None else (st.best[1].cause, st.best[2], st.best[3], st.best[5],
+                                         st.best[6])
+    return (st.mode, int(st.level), int(st.raw), best, st.event, st.event_zone, st.inside,
+            [(w, z.cause) for w, z in st.zone_events], st.info, st.stale_text)
+
+
+def test_lazy_decisions_equal_eager_states_built_any_time_later():
+    """decide_lazy's states, built after later evaluations have moved the state machine on,
+    equal decide's at that time (through both zones, a glitch and a STALE gap), and
+    zones_changed says exactly when there are zone events."""
+    zm = synthetic_map()
+    s = PredictionSettings(horizon_s=20.0, clear_s=1.0, stale_s=1.0, monitored_max_rad_s=805.0)
+    eager, lazy = ResonancePredictor(zm, s), ResonancePredictor(zm, s)
+    t = np.arange(0.0, 300.0, 0.1)
+    w = 400.0 + 450.0 * np.sin(np.pi * t / 300.0)
+    w[500] = 900.0                                    # a glitch
+    keep = (t < 120.0) | (t > 123.0)                  # a gap: STALE
+    views, decisions = [], []
+    for ti, wi, k in zip(t, w, keep):
+        for p in (eager, lazy):
+            if k:
+                p.add_speed(ti, wi)
+        views.append([_view(st) for st in eager.decide(ti)])
+        decisions.append(lazy.decide_lazy(ti))
+    events = 0
+    for v, d in zip(views, decisions):
+        assert [_view(st) for st in d.states] == v
+        assert d.levels.tolist() == [row[1] for row in v]
+        assert d.zones_changed == any(row[7] for row in v)
+        events += d.zones_changed
+    assert events >= 4                                # into and out of both zones
+    assert any(row[1] == Level.STALE for v in views for row in v)
