@@ -197,11 +197,16 @@ _LOADED = []
 
 
 def load_kernels() -> None:
-    """Compile (first run: ~2.5 s) or load from numba's cache (~0.3 s) the kernel, once per
-    process: the predictor calls this when it is made, so the first evaluation on the sample
-    path does not wait for it."""
+    """Compile (first run: ~2.5 s) or load from numba's cache (~0.3 s) the kernel and the
+    speed trend's, once per process: the predictor calls this when it is made, so the first
+    evaluation on the sample path does not wait for them."""
     if _LOADED:
         return
+    from .trend import SpeedTrend
+    tr = SpeedTrend(1.0, min_samples=3)            # the trend's kernels (merge, ties) too
+    for k in range(8):
+        tr.add(0.1 * k, float(k % 3))
+        tr.estimate()
     z = np.zeros((1, len(ZONE_COLS)))
     decide_rows(z, np.zeros(8), np.zeros((1, len(ROW_FIELDS))), np.full((1, 1), np.nan),
                 np.zeros(1, np.int8), np.full((1, 2), -1.0),

@@ -201,14 +201,8 @@ class SpeedTrend:
         if s < s0 or e < e0 or s > e0:
             self._all = None
             return
-        tb, wb = self._tb, self._wb
-        rem = [(wb[i + 1:e0] - wb[i]) / (tb[i + 1:e0] - tb[i]) for i in range(s0, s)]
-        new = [(wb[j] - wb[s:j]) / (tb[j] - tb[s:j]) for j in range(e0, e)]
-        rem = np.sort(np.concatenate(rem)) if rem else _EMPTY
-        new = np.sort(np.concatenate(new)) if new else _EMPTY
-        out = _merge(S, rem, new)
-        ok = len(out) == len(S) - len(rem) + len(new)
-        self._all, self._all_at = (out, (s, e)) if ok else (None, (0, 0))
+        out = _sync(S, self._tb, self._wb, s0, e0, s, e)
+        self._all, self._all_at = (out, (s, e)) if out.size else (None, (0, 0))
 
     def _all_pairs(self, m: int) -> np.ndarray:
         """The window's pairwise slopes, sorted (kept up to date, else rebuilt)."""
@@ -370,32 +364,63 @@ def sen_interval(slopes: np.ndarray, m: int, ties: float, partial: bool = False
     return (float(0.5 * (part[mid[0]] + part[mid[1]])), float(part[lo_i]), float(part[hi_i]))
 
 
-_EMPTY = np.empty(0)
+
+
+@njit(cache=True)
+def _sync(S, tb, wb, s0, e0, s, e):  # pragma: no cover - compiled
+    """The sorted slopes ``S`` of the points [s0, e0) brought to the points [s, e): the
+    pairs of the points dropped since out, the pairs of the points appended since in; an
+    empty array if a slope to remove is not there (then they are rebuilt)."""
+    nr = 0
+    for i in range(s0, s):
+        nr += e0 - i - 1
+    nn = 0
+    for j in range(e0, e):
+        nn += j - s
+    rem, new = np.empty(nr), np.empty(nn)
+    o = 0
+    for i in range(s0, s):                      # computed exactly as stored: found again
+        for k in range(i + 1, e0):
+            rem[o] = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            o += 1
+    o = 0
+    for j in range(e0, e):
+        for i in range(s, j):
+            new[o] = (wb[j] - wb[i]) / (tb[j] - tb[i])
+            o += 1
+    rem.sort()
+    new.sort()
+    out = _merge(S, rem, new)
+    if out.size != S.size - nr + nn:
+        return out[:0]
+    return out
 
 
 @njit(cache=True)
 def _merge(S, rem, new):  # pragma: no cover - compiled
-    """One pass over the sorted slopes ``S``: drop the sorted values ``rem`` (each must be
-    there: else an empty array is returned) and insert the sorted values ``new``."""
+    """The sorted slopes ``S`` without the sorted values ``rem`` (each must be there: else an
+    empty array is returned) and with the sorted values ``new``. The ~2 m changes are found
+    by binary search from the last one and the runs between them copied whole, instead of a
+    compare per element of the ~m^2 / 2 slopes."""
     out = np.empty(S.size - rem.size + new.size)
-    j = k = o = 0
-    for i in range(S.size):
-        v = S[i]
-        if j < rem.size and rem[j] == v:
-            j += 1
-            continue
-        if j < rem.size and rem[j] < v:
-            return out[:0]                  # a value to remove is not there
-        while k < new.size and new[k] < v:
-            out[o] = new[k]
+    i = o = j = k = 0
+    while j < rem.size or k < new.size:
+        take_new = k < new.size and (j >= rem.size or new[k] < rem[j])
+        v = new[k] if take_new else rem[j]
+        p = i + np.searchsorted(S[i:], v)           # the first slope >= v from here
+        n = p - i
+        out[o:o + n] = S[i:p]
+        o += n
+        if take_new:
+            out[o] = v
             o += 1
             k += 1
-        out[o] = v
-        o += 1
-    if j < rem.size:
-        return out[:0]
-    while k < new.size:
-        out[o] = new[k]
-        o += 1
-        k += 1
+            i = p
+        else:
+            if p >= S.size or S[p] != v:
+                return out[:0]                  # a value to remove is not there
+            i = p + 1
+            j += 1
+    n = S.size - i
+    out[o:o + n] = S[i:]
     return out

@@ -211,3 +211,24 @@ def test_lazy_decisions_equal_eager_states_built_any_time_later():
         events += d.zones_changed
     assert events >= 4                                # into and out of both zones
     assert any(row[1] == Level.STALE for v in views for row in v)
+
+
+@pytest.mark.parametrize('decimals', [None, 0])
+def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(decimals):
+    """The incrementally merged slopes (compiled sync and merge) give, at every sample of a
+    100 Hz run with glitches (and with a quantised sensor's runs of equal slopes), exactly
+    the Theil-Sen fit of the window computed from scratch."""
+    rng = np.random.default_rng(11)
+    tr = SpeedTrend(5.0, pairs='all')
+    for k in range(700):
+        w = 500.0 + 20.0 * math.sin(k * 0.003) + rng.normal(0.0, 0.5) + (300 if k % 97 == 0
+                                                                          else 0)
+        tr.add(0.01 * k, w if decimals is None else round(w, decimals))
+        if k < 10 or k % 3:
+            continue
+        t, y = tr._tb[tr._s:tr._e], tr._wb[tr._s:tr._e]
+        slope, lo, hi = theil_sen(t, y)
+        est = tr.estimate()
+        assert est.rate_rad_s2 == slope, k
+        assert est.omega_rad_s == float(np.median(y - slope * (t - t[-1]))), k
+        assert est.rate_sigma_rad_s2 == max((hi - lo) / (2 * 1.96), 0.0), k
