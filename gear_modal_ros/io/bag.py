@@ -388,22 +388,24 @@ class BagWriter:
         add, cid, f = self._w.add_message, self._channels[topic], self.files[-1]
         start = i
         lo = hi = None
-        while i < len(messages):
-            data, t_ns, pub_ns = messages[i]
-            t_ns = int(t_ns)
-            add(channel_id=cid, log_time=t_ns, data=data, publish_time=int(pub_ns or t_ns),
-                sequence=self._seq + i - start)
-            lo = t_ns if lo is None or t_ns < lo else lo
-            hi = t_ns if hi is None or t_ns > hi else hi
-            i += 1
-            if self._fh.tell() >= self.max_bytes:
-                break
-        self._seq += i - start
-        self.topics[topic].count += i - start
-        f.count += i - start
-        if lo is not None:
-            f.start_ns = lo if f.start_ns is None else min(f.start_ns, lo)
-            f.end_ns = hi if f.end_ns is None else max(f.end_ns, hi)
+        try:
+            while i < len(messages):
+                data, t_ns, pub_ns = messages[i]
+                t_ns = int(t_ns)
+                add(channel_id=cid, log_time=t_ns, data=data,
+                    publish_time=int(pub_ns or t_ns), sequence=self._seq + i - start)
+                lo = t_ns if lo is None or t_ns < lo else lo
+                hi = t_ns if hi is None or t_ns > hi else hi
+                i += 1
+                if self._fh.tell() >= self.max_bytes:
+                    break
+        finally:                         # the messages written count, even if one failed
+            self._seq += i - start
+            self.topics[topic].count += i - start
+            f.count += i - start
+            if lo is not None:
+                f.start_ns = lo if f.start_ns is None else min(f.start_ns, lo)
+                f.end_ns = hi if f.end_ns is None else max(f.end_ns, hi)
         return i
 
     def _rotate_if_full(self):

@@ -297,8 +297,8 @@ class RerunLogger:
         self._part_start_ns = None
         self._t0_ns: int | None = None          # first log time: origin of the run time
         self._last_ns: dict[str, int] = {}      # rate limits in log time: what -> last time
-        # scalar series buffered as columns: entity -> ([t_ns], [values]); one send_columns
-        # per entity and flush instead of a log call per row (~0.1 ms each)
+        # a replay's scalar series buffered as columns: entity -> ([t_ns], [values]); one
+        # send_columns per entity and flush instead of a log call per row (~0.1 ms each)
         self._cols: dict[str, tuple[list, list]] = {}
         self._open_part()
 
@@ -339,7 +339,12 @@ class RerunLogger:
         self.rec.set_time('time', timestamp=np.datetime64(int(t_ns), 'ns'))
 
     def _scalars(self, entity: str, t_ns: int, values):
-        """A row of the scalar series ``entity`` at ``t_ns``, sent with the next flush."""
+        """A row of the scalar series ``entity`` at ``t_ns``: logged at once live (a viewer
+        sees the last rows before a dropout), sent with the next flush in a replay."""
+        if self.flush_timeout_s <= 0:
+            self._time(t_ns)
+            self.rec.log(entity, self.rr.Scalars(np.asarray(values, float).ravel()))
+            return
         self._advance(t_ns)
         ts, rows = self._cols.setdefault(entity, ([], []))
         ts.append(int(t_ns))

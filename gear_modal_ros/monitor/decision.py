@@ -11,13 +11,11 @@ evaluation costs a few microseconds instead of a Python loop over the zones.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-__all__ = ['ZoneTable', 'decide_rows', 'load_kernels', 'margin_entry', 'ROW_FIELDS',
-           'MODE_FIELDS', 'ZONE_FIELDS']
+__all__ = ['ZoneTable', 'decide_rows', 'load_kernels', 'margin_entry', 'ZONE_COLS',
+           'ROW_FIELDS', 'MODE_FIELDS', 'ZONE_FIELDS']
 
 #: kind codes of the kernel
 _KINDS = {'instability': 0, 'principal': 1, 'parametric': 2}
@@ -59,8 +57,7 @@ class ZoneTable:
         self.zones = [z for _, _, z, _ in rows]
         self.index = np.array([zi for _, zi, _, _ in rows], np.int64)
         self.table = np.array([(r, z.omega_lo_rad_s, z.omega_hi_rad_s,
-                                _KINDS.get(z.kind, _OTHER),
-                                z.margin if math.isfinite(z.margin) else 1.0, float(mon))
+                                _KINDS.get(z.kind, _OTHER), z.margin, float(mon))
                                for r, _, z, mon in rows], float).reshape(-1, len(ZONE_COLS))
         self.parametric = np.array([i for i, z in enumerate(self.zones)
                                     if z.kind == 'parametric'], np.int64)
@@ -125,8 +122,7 @@ def margin_entry(lo, hi, om, rate, steady):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def decide_rows(table, params, rows, nf, near, mstate, out_m, out_z):
-    # pragma: no cover - compiled
+def decide_rows(table, params, rows, nf, near, mstate, out_m, out_z):  # pragma: no cover
     """The state machine over ``rows`` (R, 6: :data:`ROW_FIELDS`), in order.
 
     ``params`` = [deadband rad/s, deadband fraction, nf_error, nf_hysteresis, horizon_s,
@@ -190,7 +186,6 @@ def _filtered(mstate, m, raw, t, clear_s):  # pragma: no cover - compiled
         mstate[m, 0], mstate[m, 1] = raw, np.nan
         return raw
     return cur
-
 
 
 _LOADED = []

@@ -455,8 +455,8 @@ class ResonancePredictor:
     def _save_levels(self):
         """Keep each mode's level and hold across a table rebuild."""
         if self._table is not None:
-            self._mstate = {m: (float(lv), float(since)) for m, (lv, since)
-                            in zip(self._table.modes, self._levels)}
+            self._mstate.update({m: (float(lv), float(since)) for m, (lv, since)
+                                 in zip(self._table.modes, self._levels)})
 
     def _relevant_zones(self) -> dict[int, list]:
         """Per mode, the zones that can warn: [(index, zone, in the monitored range)] (a

@@ -364,8 +364,6 @@ def sen_interval(slopes: np.ndarray, m: int, ties: float, partial: bool = False
     return (float(0.5 * (part[mid[0]] + part[mid[1]])), float(part[lo_i]), float(part[hi_i]))
 
 
-
-
 @njit(cache=True)
 def _sync(S, tb, wb, s0, e0, s, e):  # pragma: no cover - compiled
     """The sorted slopes ``S`` of the points [s0, e0) brought to the points [s, e): the
@@ -402,7 +400,7 @@ def _merge(S, rem, new):  # pragma: no cover - compiled
     empty array is returned) and with the sorted values ``new``. The ~2 m changes are found
     by binary search from the last one and the runs between them copied whole, instead of a
     compare per element of the ~m^2 / 2 slopes."""
-    out = np.empty(S.size - rem.size + new.size)
+    out = np.empty(S.size + new.size)          # room even if a value to remove is missing
     i = o = j = k = 0
     while j < rem.size or k < new.size:
         take_new = k < new.size and (j >= rem.size or new[k] < rem[j])
@@ -423,4 +421,4 @@ def _merge(S, rem, new):  # pragma: no cover - compiled
             j += 1
     n = S.size - i
     out[o:o + n] = S[i:]
-    return out
+    return out[:o + n]

@@ -126,11 +126,13 @@ class MonitorOutputs:
 
     def _bag_write(self, topic, type_name, data, t_ns, reliable=True):
         bag, sink = self.bag, self.sinks['bag']       # locals: close() may run meanwhile
+        if bag is None or sink is None:
+            return
         if self._batch_inputs:                          # offline: batched, in order
             self._inputs.append((topic, type_name, data, t_ns, reliable))
             if len(self._inputs) >= INPUT_BATCH:
                 self._flush_inputs()
-        elif bag is not None and sink is not None:
+        else:
             sink.submit(lambda: bag.write(topic, type_name, data, t_ns, reliable=reliable))
 
     def record(self, key: str, msg, t_ns: int):
@@ -273,8 +275,14 @@ class MonitorOutputs:
         sink = self.sinks['rerun']
         if calls and sink is not None:
             def run():
-                for fn in calls:
-                    fn()
+                first = None
+                for fn in calls:                # one failing call does not lose the others
+                    try:
+                        fn()
+                    except Exception as exc:  # noqa: BLE001 - reported by the sink
+                        first = first or exc
+                if first is not None:
+                    raise first
             sink.submit(run)
 
     def close(self, timeout_s: float = 5.0) -> bool:

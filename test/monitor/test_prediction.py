@@ -232,3 +232,15 @@ def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(decimals):
         assert est.rate_rad_s2 == slope, k
         assert est.omega_rad_s == float(np.median(y - slope * (t - t[-1]))), k
         assert est.rate_sigma_rad_s2 == max((hi - lo) / (2 * 1.96), 0.0), k
+
+
+def test_slope_merge_refuses_a_missing_value_instead_of_failing():
+    """_merge of the sorted slopes returns the merged array, or an empty one (rebuild) when a
+    value to remove is not there, duplicates included."""
+    from gear_modal_ros.monitor.trend import _merge
+    S = np.array([1.0, 2.0, 2.0, 3.0])
+    np.testing.assert_array_equal(_merge(S, np.array([2.0]), np.array([0.5, 2.0, 9.0])),
+                                  [0.5, 1.0, 2.0, 2.0, 3.0, 9.0])
+    np.testing.assert_array_equal(_merge(S, np.array([2.0, 2.0]), np.empty(0)), [1.0, 3.0])
+    for rem in ([3.0, 4.0], [1.0, 2.0, 3.0, 4.0], [2.0, 2.0, 2.0], [1.5]):
+        assert _merge(S, np.array(rem), np.empty(0)).size == 0
