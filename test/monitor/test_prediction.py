@@ -213,17 +213,26 @@ def test_lazy_decisions_equal_eager_states_built_any_time_later():
     assert any(row[1] == Level.STALE for v in views for row in v)
 
 
-@pytest.mark.parametrize('decimals', [None, 0])
-def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(decimals):
-    """The incrementally merged slopes (compiled sync and merge) give, at every sample of a
-    100 Hz run with glitches (and with a quantised sensor's runs of equal slopes), exactly
-    the Theil-Sen fit of the window computed from scratch."""
+def _profile(kind: str, k: int, rng) -> float:
+    if kind == 'steps':                     # constant, then a ramp, then constant: the
+        return 500.0 + 2.0 * min(max(k - 250, 0), 200)   # statistics jump far
+    w = 500.0 + 20.0 * math.sin(k * 0.003) + rng.normal(0.0, 0.5) + (300 if k % 97 == 0
+                                                                      else 0)
+    return w if kind == 'noisy' else round(w)       # 'quantised': runs of equal slopes
+
+
+@pytest.mark.parametrize('kind', ['noisy', 'quantised', 'steps'])
+def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(kind):
+    """The incrementally merged slopes (compiled sync and merge) give, sample by sample in a
+    100 Hz run with glitches and an out-of-order sample, with a quantised sensor's runs of
+    equal slopes, and with all slopes equal then jumping, exactly the Theil-Sen fit of the
+    window from scratch."""
     rng = np.random.default_rng(11)
     tr = SpeedTrend(5.0, pairs='all')
     for k in range(700):
-        w = 500.0 + 20.0 * math.sin(k * 0.003) + rng.normal(0.0, 0.5) + (300 if k % 97 == 0
-                                                                          else 0)
-        tr.add(0.01 * k, w if decimals is None else round(w, decimals))
+        tr.add(0.01 * k, _profile(kind, k, rng))
+        if k % 101 == 50:                           # one out of order: slopes renumbered
+            tr.add(0.01 * k - 0.005, _profile(kind, k, rng))
         if k < 10 or k % 3:
             continue
         t, y = tr._tb[tr._s:tr._e], tr._wb[tr._s:tr._e]
