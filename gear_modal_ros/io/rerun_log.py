@@ -620,10 +620,13 @@ class RerunLogger:
         for pair, b in getattr(basis, 'cross', {}).items():
             rigid = len(basis.reference_hz) - b.nf.shape[0]     # lattice: elastic labels
             self._scalars(f'nf/cross/{pair}', t_ns, _cross_worst(b, idx - rigid))
-        self._time(t_ns)
-        if self._due('thresholds', t_ns, self.THRESHOLD_PERIOD_S):
+        thresholds = self._due('thresholds', t_ns, self.THRESHOLD_PERIOD_S)
+        now = self.axes is not None and self._due('now', t_ns, self.NOW_PERIOD_S)
+        if thresholds or now:                   # logged directly: at this log time
+            self._time(t_ns)
+        if thresholds:
             self.rec.log('nf/thresholds', rr.Scalars(np.log10([self.nf_warn, self.nf_error])))
-        if self.axes is not None and self._due('now', t_ns, self.NOW_PERIOD_S):
+        if now:
             self._log_now(basis.omega_rad_s, basis.frequencies_hz[idx])
 
     def _log_now(self, omega: float, f_hz):

@@ -47,7 +47,7 @@ class ZoneTable:
         Each row's index in the map.
     table : ndarray, shape (nz, 6)
         :data:`ZONE_COLS`.
-    parametric : ndarray of int
+    parametric : list of int
         The rows of parametric zones (NF decides their level inside).
     """
 
@@ -59,9 +59,7 @@ class ZoneTable:
         self.table = np.array([(r, z.omega_lo_rad_s, z.omega_hi_rad_s,
                                 _KINDS.get(z.kind, _OTHER), z.margin, float(mon))
                                for r, _, z, mon in rows], float).reshape(-1, len(ZONE_COLS))
-        self.parametric = np.array([i for i, z in enumerate(self.zones)
-                                    if z.kind == 'parametric'], np.int64)
-        self._param_list = [int(i) for i in self.parametric]
+        self.parametric = [i for i, z in enumerate(self.zones) if z.kind == 'parametric']
         self.zone_map = zone_map
         # each mode's rows: [start, stop) (the rows are grouped by mode)
         starts = np.searchsorted(self.table[:, 0], np.arange(len(self.modes) + 1))
@@ -70,30 +68,23 @@ class ZoneTable:
     def __len__(self):
         return len(self.zones)
 
-    def nf_inside(self, omega_rad_s: np.ndarray) -> np.ndarray:
-        """NF of each parametric zone at the rows' Omega where Omega is inside it, else NaN:
-        shape (rows, nz) (the map's :meth:`zone_nf`, vectorised over the rows)."""
-        om = np.asarray(omega_rad_s, float)
-        nf = np.full((om.size, len(self.zones)), np.nan)
-        if om.size == 1:                                # one evaluation: scalar tests
-            w = float(om[0])
-            for i in self._param_list:
-                z = self.zones[i]
-                if z.omega_lo_rad_s <= w <= z.omega_hi_rad_s:
-                    nf[0, i] = self.zone_map.zone_nf(z, w)
-            return nf
+    def nf_inside(self, omega_rad_s: float) -> np.ndarray:
+        """NF of each parametric zone Omega is inside (the map's :meth:`zone_nf`), else NaN:
+        one row of :func:`decide_rows`' ``nf``, shape (1, nz)."""
+        nf = np.full((1, len(self.zones)), np.nan)
         for i in self.parametric:
-            lo, hi = self.table[i, 1], self.table[i, 2]
-            ins = (om >= lo) & (om <= hi)
-            if ins.any():
-                nf[ins, i] = self.zone_map.zone_nf(self.zones[i], om[ins])
+            z = self.zones[i]
+            if z.omega_lo_rad_s <= omega_rad_s <= z.omega_hi_rad_s:
+                nf[0, i] = self.zone_map.zone_nf(z, omega_rad_s)
         return nf
 
 
 @njit(cache=True)
 def _zone_level(kind, zmargin, inside, near, tte, nf_now, was_error, nf_error, nf_hyst,
                 horizon_s):  # pragma: no cover - compiled
-    """:meth:`ResonancePredictor._zone_level` (kind codes as :data:`_KINDS`)."""
+    """One zone's level: WARN at its edge (within the alarm band) or when entry is due within
+    the horizon; inside, ERROR for an instability, an unstable principal region or NF below
+    nf_error (nf_error * nf_hysteresis once in ERROR), else WARN (kind codes: _KINDS)."""
     if near and not inside:
         return 1                                       # at the edge: within the deadband
     if inside:

@@ -203,12 +203,12 @@ class Decision:
         A zone was entered or left (so there are zone events).
     """
 
-    def __init__(self, pred, tab: ZoneTable, t_s: float, trend, res, zres, nf, was_inside,
-                 inside, stale_text: str):
+    def __init__(self, tab: ZoneTable, t_s: float, trend, res, zres, nf, was_inside, inside,
+                 stale_text: str, horizon_s: float):
         self.t_s, self.trend, self._tab, self.modes = t_s, trend, tab, tab.modes
         self._res, self._zres, self._nf = res, zres, nf
         self._was, self._inside, self._stale_text = was_inside, inside, stale_text
-        self._horizon_s = pred.settings.horizon_s
+        self._horizon_s = horizon_s
         self.levels = res[:, 1].astype(int)
         self.zones_changed = trend is not None and bool((was_inside != inside).any())
         self._states = None
@@ -294,10 +294,9 @@ class ResonancePredictor:
         self.accepted_jumps = 0
         self.last_trend: Trend | None = None
         # the state machine's arrays (decision.decide_rows): the zones that can warn, their
-        # alarm bands, each mode's level and the start of its lower level (rebuilt by use())
+        # alarm bands, each mode's level and the start of its lower level (_ensure_table,
+        # again after use())
         self._table: ZoneTable | None = None
-        self._near = np.zeros(0, np.int8)
-        self._params = np.zeros(8)
         self._mstate: dict[int, tuple[float, float]] = {}  # mode -> (level, since): carried
         load_kernels()                          # not on the first sample's path
 
@@ -425,13 +424,14 @@ class ResonancePredictor:
         if tr is not None:
             row[0, 1:5] = (tr.omega_rad_s, tr.rate_rad_s2, tr.steady,
                            tr.samples < self.trend.min_samples)
-        nf = tab.nf_inside(row[:, 1]) if tr is not None else self._no_nf
+        nf = tab.nf_inside(tr.omega_rad_s) if tr is not None else self._no_nf
         decide_rows(tab.table, self._params, row, nf, self._near, self._levels, out_m, out_z)
         was = self._inside_rows
         if tr is not None:
             self._inside_rows = out_z[0, :, 3] != 0
-        return Decision(self, tab, t_now_s, tr, out_m[0].copy(), out_z[0].copy(), nf[0].copy(),
-                        was, self._inside_rows, self._stale_text(t_now_s) if tr is None else '')
+        return Decision(tab, t_now_s, tr, out_m[0].copy(), out_z[0].copy(), nf[0].copy(), was,
+                        self._inside_rows, self._stale_text(t_now_s) if tr is None else '',
+                        s.horizon_s)
 
     def _ensure_table(self) -> ZoneTable:
         """The kernel's zone table for the map in use (built after :meth:`use`); the modes'

@@ -112,8 +112,9 @@ class PipelineStep:
     ----------
     t_s : float
         Sample time [s].
-    states : list of ModeState
-        One per elastic mode (:meth:`ResonancePredictor.decide`).
+    decision : Decision
+        The predictor's evaluation (:meth:`ResonancePredictor.decide_lazy`): its levels at
+        once, its per-mode states when first asked for.
     predictor : ResonancePredictor
         Builds the records from the states.
     changes : list of StateChange
@@ -122,6 +123,8 @@ class PipelineStep:
 
     Attributes
     ----------
+    states : list of ModeState
+        One per elastic mode (built at the first access).
     records : list of WarningRecord
         One per elastic mode (built at the first access).
     overall : WarningRecord
@@ -130,17 +133,15 @@ class PipelineStep:
         The overall level (without building the records).
     """
 
-    def __init__(self, t_s: float, states, predictor, changes=None, events=None):
-        # states: a list, or a Decision that builds them when first asked for
-        self.t_s, self._states, self._predictor = t_s, states, predictor
+    def __init__(self, t_s: float, decision, predictor, changes=None, events=None):
+        self.t_s, self._decision, self._predictor = t_s, decision, predictor
         self.changes = [] if changes is None else changes
         self.events = [] if events is None else events
         self._built = None
 
     @property
     def states(self) -> list:
-        s = self._states
-        return s if isinstance(s, list) else s.states
+        return self._decision.states
 
     def _records(self):
         if self._built is None:
@@ -157,10 +158,7 @@ class PipelineStep:
 
     @property
     def level(self) -> int:
-        s = self._states
-        if isinstance(s, list):
-            return int(max((st.level for st in s), default=0))
-        return int(s.levels.max(initial=0))
+        return int(self._decision.levels.max(initial=0))
 
 
 def basis_tracker(model, n: int, zones=None):

@@ -32,7 +32,7 @@ FLOAT_TYPE = 'std_msgs/msg/Float64'
 
 
 #: messages per hand-over to the bag writer offline (the live node writes each at once)
-INPUT_BATCH = 1000
+BAG_BATCH = 1000
 #: recording calls per hand-over to the Rerun writer offline
 RERUN_BATCH = 200
 
@@ -79,8 +79,8 @@ class MonitorOutputs:
                                           stuck_after_s=stuck_s) if rerun else None}
         self.unfinished: list[str] = []
         # offline, messages go to the bag writer in batches (one hand-over per batch)
-        self._batch_inputs = not live
-        self._inputs: list[tuple] = []
+        self._offline = not live
+        self._bag_pending: list[tuple] = []
         self._rr_calls: list = []        # offline: Rerun calls waiting for their hand-over
         self.period_ns = int(diagnostics_period_s * 1e9)
         self.publish, self.log = publish, log
@@ -106,10 +106,10 @@ class MonitorOutputs:
         """Record an input message as received (best-effort QoS in the bag's metadata)."""
         self._bag_write(topic, type_name, data, t_ns, reliable=False)
 
-    def _flush_inputs(self):
+    def _flush_bag(self):
         """Hand the batched writes to the bag writer, in order: one hand-over per batch and
         one :meth:`BagWriter.write_many` per run of one topic."""
-        batch, self._inputs = self._inputs, []
+        batch, self._bag_pending = self._bag_pending, []
         bag, sink = self.bag, self.sinks['bag']
         if batch and bag is not None and sink is not None:
             def write():
@@ -128,10 +128,10 @@ class MonitorOutputs:
         bag, sink = self.bag, self.sinks['bag']       # locals: close() may run meanwhile
         if bag is None or sink is None:
             return
-        if self._batch_inputs:                          # offline: batched, in order
-            self._inputs.append((topic, type_name, data, t_ns, reliable))
-            if len(self._inputs) >= INPUT_BATCH:
-                self._flush_inputs()
+        if self._offline:                          # offline: batched, in order
+            self._bag_pending.append((topic, type_name, data, t_ns, reliable))
+            if len(self._bag_pending) >= BAG_BATCH:
+                self._flush_bag()
         else:
             sink.submit(lambda: bag.write(topic, type_name, data, t_ns, reliable=reliable))
 
@@ -261,7 +261,7 @@ class MonitorOutputs:
         sink = self.sinks['rerun']
         if self.rerun is None or sink is None:
             return
-        if not self._batch_inputs:
+        if not self._offline:
             sink.submit(fn)
             return
         # offline: one hand-over per RERUN_BATCH calls (a call each made the replay's thread
@@ -294,7 +294,7 @@ class MonitorOutputs:
             True if both finished; else ``unfinished`` says what could not be finished.
         """
         deadline = time.monotonic() + timeout_s
-        self._flush_inputs()
+        self._flush_bag()
         self._flush_rerun()
         owners = {'bag': self.bag, 'rerun': self.rerun}
         for key, sink in self.sinks.items():
