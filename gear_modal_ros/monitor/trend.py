@@ -5,10 +5,13 @@ newest time. Two estimators (``pairs``), both kept up to date sample by sample:
 
 - ``all`` (the default): the Theil-Sen estimate, the median of all m (m - 1) / 2 pairwise
   slopes, with the Sen (1968) interval: the numbers of ``scipy.stats.theilslopes``
-  (:func:`theil_sen`). The slopes are kept sorted: a new sample merges its m - 1 slopes in and
-  the oldest point's m - 1 out in one compiled pass (:func:`_merge`), so an estimate reads
-  order statistics instead of partially sorting ~20 000 slopes (0.6 ms at m = 200). Tolerates
-  ~29 % outliers.
+  (:func:`theil_sen`). An estimate reads four order statistics (the two middle slopes and the
+  interval bounds, ~1 900 ranks apart at m = 200), so only a band of the slopes around them
+  is kept sorted, with a count of those below it: a new sample's m - 1 slopes and the oldest
+  point's are counted or merged in one compiled pass (:func:`_band_sync`), and when the
+  statistics drift out of the band it is moved after them by one pass over the pairs that
+  sorts only the slopes it gains (:func:`_band_shift`). At m = 200 that is ~4 300 of the
+  19 900 slopes; partially sorting all of them would take 0.6 ms. Tolerates ~29 % outliers.
 - ``disjoint``: Theil's (1950) abbreviated method, the median of the slopes of the pairs
   (i, i + L), L = m // 2. The pairs share no point (one at most for odd m), so their slopes
   are independent for independent errors and the sign-test interval of a median is the
@@ -39,6 +42,10 @@ __all__ = ['TREND_PAIRS', 'Trend', 'SpeedTrend', 'theil_sen', 'sen_interval', 'm
 TREND_PAIRS = ('disjoint', 'all')
 
 _Z95 = float(-ndtri(0.025))                  # two-sided 95 %: 1.95996...
+#: the slope band reaches 1/BAND_MARGIN_DIV of the pairs beyond the interval's order
+#: statistics on either side: at m = 200, ~4 300 of the 19 900 slopes, moved about once per
+#: 14 estimates on the demo bag (8 and 32 were measured slower in all)
+BAND_MARGIN_DIV = 16
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -105,8 +112,12 @@ class SpeedTrend:
         self._s = self._e = 0
         self._lag = 0                 # L of the pairs in _slopes (0: to be rebuilt)
         self._slopes: list = []       # sorted slopes of the pairs (i, i + L)
-        self._all: np.ndarray | None = None   # sorted slopes of all pairs (None: rebuild)
-        self._all_at = (0, 0)         # the buffer range [s, e) whose pairs _all holds
+        # all pairs: the sorted slopes v with a <= v < b (None: rebuild), how many are < a,
+        # (a, b), and the buffer range [s, e) whose pairs they count
+        self._band: np.ndarray | None = None
+        self._below, self._ab, self._band_at = 0, (-math.inf, math.inf), (0, 0)
+        self.band_builds = 0          # how often the slope band was built from scratch
+        self.band_shifts = 0          # and moved to statistics that left it
         self._pairs = 'all'
         self.pairs = pairs            # checked there
 
@@ -124,12 +135,12 @@ class SpeedTrend:
             raise SettingsError(f'trend pairs = {value!r}: expected one of '
                                 f'{", ".join(TREND_PAIRS)}')
         if value != self._pairs:
-            self._pairs, self._lag, self._all = value, 0, None
+            self._pairs, self._lag, self._band = value, 0, None
 
     def clear(self):
         self._s = self._e = 0
         self._lag = 0
-        self._all = None
+        self._band = None
 
     def add(self, t_s: float, omega_rad_s: float) -> bool:
         """Insert a sample (any time order). Returns False if it was not used."""
@@ -141,7 +152,7 @@ class SpeedTrend:
         if t < last - self.window_s:
             return False                                  # too old to matter
         if t <= last:
-            self._lag, self._all = 0, None                # rare: rebuild the pairs
+            self._lag, self._band = 0, None               # rare: rebuild the pairs
             i = s + int(np.searchsorted(self._tb[s:e], t))
             if i < e and self._tb[i] == t:                # duplicate time: newest value wins
                 self._wb[i] = w
@@ -149,10 +160,10 @@ class SpeedTrend:
             self._put(np.insert(self._tb[s:e], i - s, t), np.insert(self._wb[s:e], i - s, w))
         else:
             if e == len(self._tb):
-                self._sync_all()                          # its range refers to the buffer
+                self._sync_band()                         # its range refers to the buffer
                 self._put(self._tb[s:e].copy(), self._wb[s:e].copy())
-                if self._all is not None:
-                    self._all_at = (0, e - s)
+                if self._band is not None:
+                    self._band_at = (0, e - s)
             self._tb[self._e], self._wb[self._e] = t, w
             self._e += 1
         self._drop_old()
@@ -190,29 +201,45 @@ class SpeedTrend:
             self._lag = 0
         self._s += p
 
-    def _sync_all(self):
-        """Bring the sorted all-pairs slopes to the window: remove the pairs of the points
-        dropped since, merge in the pairs of the points appended since (one compiled pass).
-        The slopes are recomputed exactly as stored, so removal finds them; anything
-        unexpected leaves them to be rebuilt."""
-        S, (s0, e0), s, e = self._all, self._all_at, self._s, self._e
-        if S is None or (s0, e0) == (s, e):
+    def _sync_band(self):
+        """Bring the slope band to the window: the pairs of the points dropped since out, those
+        of the points appended since in, counted below the band or merged into it (one
+        compiled pass). The slopes are recomputed exactly as stored, so removal finds them;
+        anything unexpected leaves the band to be rebuilt."""
+        B, (s0, e0), s, e = self._band, self._band_at, self._s, self._e
+        if B is None or (s0, e0) == (s, e):
             return
         if s < s0 or e < e0 or s > e0:
-            self._all = None
+            self._band = None
             return
-        out = _sync(S, self._tb, self._wb, s0, e0, s, e)
-        self._all, self._all_at = (out, (s, e)) if out.size else (None, (0, 0))
+        a, b = self._ab
+        out, below, ok = _band_sync(B, self._below, a, b, self._tb, self._wb, s0, e0, s, e)
+        self._band, self._below, self._band_at = (out if ok else None), below, (s, e)
 
-    def _all_pairs(self, m: int) -> np.ndarray:
-        """The window's pairwise slopes, sorted (kept up to date, else rebuilt)."""
-        self._sync_all()
-        if self._all is None or len(self._all) != m * (m - 1) // 2:
-            i, j = _pairs(m)
-            t, w = self._tb[self._s:self._e], self._wb[self._s:self._e]
-            self._all = np.sort((w[j] - w[i]) / (t[j] - t[i]))
-            self._all_at = (self._s, self._e)
-        return self._all
+    def _sen_slopes(self, m: int, ties: float) -> tuple[float, float, float]:
+        """The Theil-Sen slope and interval of the window from the slope band, rebuilt
+        around the statistics' ranks when it no longer holds them."""
+        self._sync_band()
+        nt = m * (m - 1) // 2
+        lo_i, hi_i, mid = _sen_ranks(nt, m, ties)
+        B, below = self._band, self._below
+        margin = max(nt // BAND_MARGIN_DIV, 16)
+        r_lo, r_hi = max(lo_i - margin, 0), min(hi_i + margin, nt - 1)
+        if B is not None and (below > lo_i or hi_i >= below + len(B)
+                              or len(B) > 2 * (r_hi - r_lo + 1)):
+            # a statistic left the band, or it grew twice too wide (the window filling)
+            a, b = self._ab
+            B, below, a, b, ok = _band_shift(B, below, a, b, self._tb, self._wb, self._s,
+                                             self._e, r_lo, r_hi)
+            self._band, self._below, self._ab = (B if ok else None), below, (a, b)
+            self.band_shifts += 1
+        if self._band is None:
+            B, below, a, b = _band_build(self._tb, self._wb, self._s, self._e, r_lo, r_hi)
+            self._band, self._below, self._ab = B, below, (a, b)
+            self._band_at = (self._s, self._e)
+            self.band_builds += 1
+        return (float(0.5 * (B[mid[0] - below] + B[mid[1] - below])), float(B[lo_i - below]),
+                float(B[hi_i - below]))
 
     def _rebuild(self, m: int):
         lag, s = m // 2, self._s
@@ -229,14 +256,13 @@ class SpeedTrend:
         t0, span = float(t[-1]), float(t[-1] - t[0])
         if m < self.min_samples or span <= 0:
             return Trend(t0, _median(w), 0.0, math.inf, m, span)
-        x = t - t0                                     # relative: epoch times are ~1e9 s
         if self.pairs == 'all':
-            slope, lo, hi = sen_interval(self._all_pairs(m), m, _tie_term(w))
+            slope, lo, hi = self._sen_slopes(m, _tie_term(w))
         else:
             if self._lag != m // 2 or len(self._slopes) != m - m // 2:
                 self._rebuild(m)
             slope, lo, hi = median_interval(self._slopes)
-        icpt = _median(w - slope * x)                  # robust level at the newest time
+        icpt = _level(t, w, t0, slope)             # robust level at the newest time
         sigma = max((hi - lo) / (2 * 1.96), 0.0)
         if not math.isfinite(sigma):
             sigma = math.inf
@@ -299,11 +325,12 @@ def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _tie_term(v: np.ndarray) -> float:
     """sum k (k - 1) (2k + 5) over the groups of k equal values (Sen 1968, eq. 2.6)."""
-    return float(_tie_sum(np.sort(v)))
+    return float(_tie_sum(v))
 
 
 @njit(cache=True)
 def _tie_sum(v):  # pragma: no cover - compiled
+    v = np.sort(v)                # compiled with the sum: one call per estimate
     total, k = 0.0, 1.0
     for i in range(1, v.size + 1):
         if i < v.size and v[i] == v[i - 1]:
@@ -355,20 +382,105 @@ def sen_interval(slopes: np.ndarray, m: int, ties: float, partial: bool = False
         The tie term of the values (:func:`_tie_term`; no ties in the times).
     """
     nt = len(slopes)
-    sigsq = (m * (m - 1) * (2 * m + 5) - ties) / 18.0
-    sigma = math.sqrt(max(sigsq, 0.0))
-    hi_i = min(int(round((nt + _Z95 * sigma) / 2.0)), nt - 1)
-    lo_i = max(int(round((nt - _Z95 * sigma) / 2.0)) - 1, 0)
-    mid = [(nt - 1) // 2, nt // 2]
+    lo_i, hi_i, mid = _sen_ranks(nt, m, ties)
     part = np.partition(slopes, sorted({lo_i, hi_i, *mid})) if partial else slopes
     return (float(0.5 * (part[mid[0]] + part[mid[1]])), float(part[lo_i]), float(part[hi_i]))
 
 
+def _sen_ranks(nt: int, m: int, ties: float) -> tuple[int, int, tuple[int, int]]:
+    """0-based ranks among the ``nt`` sorted slopes of ``m`` points of the Sen (1968, eq. 2.6)
+    interval bounds and of the two middle slopes (the median is their mean)."""
+    sigsq = (m * (m - 1) * (2 * m + 5) - ties) / 18.0
+    sigma = math.sqrt(max(sigsq, 0.0))
+    hi_i = min(int(round((nt + _Z95 * sigma) / 2.0)), nt - 1)
+    lo_i = max(int(round((nt - _Z95 * sigma) / 2.0)) - 1, 0)
+    return lo_i, hi_i, ((nt - 1) // 2, nt // 2)
+
+
 @njit(cache=True)
-def _sync(S, tb, wb, s0, e0, s, e):  # pragma: no cover - compiled
-    """The sorted slopes ``S`` of the points [s0, e0) brought to the points [s, e): the
-    pairs of the points dropped since out, the pairs of the points appended since in; an
-    empty array if a slope to remove is not there (then they are rebuilt)."""
+def _level(t, w, t0, slope):  # pragma: no cover - compiled
+    """Median of the residuals ``w - slope (t - t0)``: the robust level at ``t0``."""
+    r = np.empty(w.size)
+    for i in range(w.size):
+        r[i] = w[i] - slope * (t[i] - t0)         # relative times: epoch times are ~1e9 s
+    return np.median(r)
+
+
+@njit(cache=True)
+def _band_build(tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
+    """All pairwise slopes of the points [s, e), sorted, and the band of them that holds the
+    ranks [r_lo, r_hi]: (band, count below it, a, b), the band being every slope v with
+    a <= v < b (-inf and inf at the ends), so that equal slopes are never split."""
+    m = e - s
+    S = np.empty(m * (m - 1) // 2)
+    o = 0
+    for i in range(s, e):                       # the pair order of _band_sync
+        for k in range(i + 1, e):
+            S[o] = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            o += 1
+    S.sort()
+    a = S[r_lo] if r_lo > 0 else -np.inf
+    below = np.searchsorted(S, a) if r_lo > 0 else 0
+    top = np.searchsorted(S, S[r_hi], side='right')
+    b = S[top] if top < S.size else np.inf
+    return S[below:top].copy(), below, a, b
+
+
+@njit(cache=True)
+def _band_shift(B, below, a, b, tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
+    """The band ``B`` (slopes in [a, b), ``below`` of them under a) of the points [s, e)
+    moved to hold the ranks [r_lo, r_hi]: one pass over the pairs finds the slopes beyond
+    the band on the side the statistics went, only those are sorted, and the far side is
+    trimmed (equal slopes kept together). Returns (band, below, a, b, ok); not ok (a jump
+    past the whole band, or counts that do not add up): build it afresh."""
+    m, nb = e - s, B.size
+    n_up = m * (m - 1) // 2 - below - nb
+    if n_up < 0 or r_lo >= below + nb or r_hi < below:
+        return B, below, a, b, False
+    low, up = np.empty(below), np.empty(n_up)
+    nl = nu = 0
+    for i in range(s, e):
+        for k in range(i + 1, e):
+            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            if v < a:
+                if nl == below:
+                    return B, below, a, b, False
+                low[nl] = v
+                nl += 1
+            elif v >= b:
+                if nu == n_up:
+                    return B, below, a, b, False
+                up[nu] = v
+                nu += 1
+    if nl != below or nu != n_up:
+        return B, below, a, b, False
+    if r_lo < below:                            # extend down to the value at rank r_lo
+        a2 = np.partition(low, r_lo)[r_lo] if r_lo > 0 else -np.inf
+        ext_lo = np.sort(low[low >= a2])
+        k0, below2 = 0, below - ext_lo.size
+    else:                                       # trim the bottom, keeping ties together
+        k0 = r_lo - below
+        while k0 > 0 and B[k0 - 1] == B[k0]:
+            k0 -= 1
+        a2 = B[k0] if k0 > 0 else a
+        ext_lo, below2 = low[:0], below + k0
+    if r_hi - below >= nb:                      # extend up to the value at rank r_hi
+        v = np.partition(up, r_hi - below - nb)[r_hi - below - nb]
+        ext_hi, rest = np.sort(up[up <= v]), up[up > v]
+        top, b2 = nb, rest.min() if rest.size else np.inf
+    else:                                       # trim the top, keeping ties together
+        top = np.searchsorted(B, B[r_hi - below], side='right')
+        b2 = B[top] if top < nb else b
+        ext_hi = up[:0]
+    return np.concatenate((ext_lo, B[k0:top], ext_hi)), below2, a2, b2, True
+
+
+@njit(cache=True)
+def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - compiled
+    """The band ``B`` of the slopes in [a, b) of the points [s0, e0) and the count below it,
+    brought to the points [s, e): the pairs of the points dropped since out, those of the
+    points appended since in. Returns (band, below, ok); ok is False if a slope to remove is
+    not in the band (then it is rebuilt)."""
     nr = 0
     for i in range(s0, s):
         nr += e0 - i - 1
@@ -376,28 +488,31 @@ def _sync(S, tb, wb, s0, e0, s, e):  # pragma: no cover - compiled
     for j in range(e0, e):
         nn += j - s
     rem, new = np.empty(nr), np.empty(nn)
-    o = 0
+    r = q = 0
     for i in range(s0, s):                      # computed exactly as stored: found again
         for k in range(i + 1, e0):
-            rem[o] = (wb[k] - wb[i]) / (tb[k] - tb[i])
-            o += 1
-    o = 0
+            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            if v < a:
+                below -= 1
+            elif v < b:
+                rem[r] = v
+                r += 1
     for j in range(e0, e):
         for i in range(s, j):
-            new[o] = (wb[j] - wb[i]) / (tb[j] - tb[i])
-            o += 1
-    rem.sort()
-    new.sort()
-    out = _merge(S, rem, new)
-    if out.size != S.size - nr + nn:
-        return out[:0]
-    return out
+            v = (wb[j] - wb[i]) / (tb[j] - tb[i])
+            if v < a:
+                below += 1
+            elif v < b:
+                new[q] = v
+                q += 1
+    out, ok = _merge(B, np.sort(rem[:r]), np.sort(new[:q]))
+    return out, below, ok and below >= 0
 
 
 @njit(cache=True)
 def _merge(S, rem, new):  # pragma: no cover - compiled
-    """The sorted slopes ``S`` without the sorted values ``rem`` (each must be there: else an
-    empty array is returned) and with the sorted values ``new``. The ~2 m changes are found
+    """The sorted slopes ``S`` without the sorted values ``rem`` and with the sorted values
+    ``new``: (merged, ok); ok is False (and merged empty) if a value of ``rem`` is not there. The ~2 m changes are found
     by binary search from the last one and the runs between them copied whole, instead of a
     compare per element of the ~m^2 / 2 slopes."""
     out = np.empty(S.size + new.size)          # room even if a value to remove is missing
@@ -416,9 +531,9 @@ def _merge(S, rem, new):  # pragma: no cover - compiled
             i = p
         else:
             if p >= S.size or S[p] != v:
-                return out[:0]                  # a value to remove is not there
+                return out[:0], False           # a value to remove is not there
             i = p + 1
             j += 1
     n = S.size - i
     out[o:o + n] = S[i:]
-    return out[:o + n]
+    return out[:o + n], True

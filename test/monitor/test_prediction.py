@@ -172,7 +172,7 @@ def test_trend_estimator_switch_rebuilds_its_slopes():
         if k in (200, 400):
             tr.pairs = 'all' if tr.pairs == 'disjoint' else 'disjoint'
         fresh = copy.deepcopy(tr)
-        fresh._lag, fresh._all = 0, None
+        fresh._lag, fresh._band = 0, None
         assert tr.estimate() == fresh.estimate(), k
     with pytest.raises(SettingsError, match='trend pairs'):
         tr.pairs = 'some'
@@ -223,10 +223,10 @@ def _profile(kind: str, k: int, rng) -> float:
 
 @pytest.mark.parametrize('kind', ['noisy', 'quantised', 'steps'])
 def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(kind):
-    """The incrementally merged slopes (compiled sync and merge) give, sample by sample in a
-    100 Hz run with glitches and an out-of-order sample, with a quantised sensor's runs of
+    """The slope band kept up to date (compiled sync, merge and shift) gives, sample by sample
+    in a 100 Hz run with glitches and an out-of-order sample, with a quantised sensor's runs of
     equal slopes, and with all slopes equal then jumping, exactly the Theil-Sen fit of the
-    window from scratch."""
+    window from scratch; the band was moved after the statistics many times on the way."""
     rng = np.random.default_rng(11)
     tr = SpeedTrend(5.0, pairs='all')
     for k in range(700):
@@ -241,6 +241,7 @@ def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(kind):
         assert est.rate_rad_s2 == slope, k
         assert est.omega_rad_s == float(np.median(y - slope * (t - t[-1]))), k
         assert est.rate_sigma_rad_s2 == max((hi - lo) / (2 * 1.96), 0.0), k
+    assert tr.band_shifts >= 20 and tr.band_builds <= 10
 
 
 def test_slope_merge_refuses_a_missing_value_instead_of_failing():
@@ -248,8 +249,13 @@ def test_slope_merge_refuses_a_missing_value_instead_of_failing():
     value to remove is not there, duplicates included."""
     from gear_modal_ros.monitor.trend import _merge
     S = np.array([1.0, 2.0, 2.0, 3.0])
-    np.testing.assert_array_equal(_merge(S, np.array([2.0]), np.array([0.5, 2.0, 9.0])),
-                                  [0.5, 1.0, 2.0, 2.0, 3.0, 9.0])
-    np.testing.assert_array_equal(_merge(S, np.array([2.0, 2.0]), np.empty(0)), [1.0, 3.0])
-    for rem in ([3.0, 4.0], [1.0, 2.0, 3.0, 4.0], [2.0, 2.0, 2.0], [1.5]):
-        assert _merge(S, np.array(rem), np.empty(0)).size == 0
+    out, ok = _merge(S, np.array([2.0]), np.array([0.5, 2.0, 9.0]))
+    np.testing.assert_array_equal(out, [0.5, 1.0, 2.0, 2.0, 3.0, 9.0])
+    assert ok
+    out, ok = _merge(S, np.array([2.0, 2.0]), np.empty(0))
+    np.testing.assert_array_equal(out, [1.0, 3.0])
+    assert ok
+    for rem in ([3.0, 4.0], [1.0, 2.0, 3.0, 4.0], [2.0, 2.0, 2.0], [1.5], [1.0, 2.0, 2.0, 3.0,
+                                                                          5.0]):
+        out, ok = _merge(S, np.array(rem), np.empty(0))
+        assert not ok and out.size == 0
