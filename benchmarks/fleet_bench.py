@@ -1,11 +1,13 @@
 """Replay and fleet throughput (``make bench`` sections 6 and 7; alone: ``python
 benchmarks/fleet_bench.py``).
 
-6. Replay of a 10 min, 100 Hz demo bag (60 000 speed samples) with outputs on (MCAP bag and
-   .rrd), the replay loop timed (bag reading and zone map build apart): the Theil-Sen trend
-   (``trend_pairs: all``, the default, the same state changes as before) and Theil's disjoint
-   pairs, beside the reference of 2026-12-15 (issue 19: 49 s, ~1 200 samples/s) and the
-   50 000 samples/s target.
+6. Replay of a 10 min, 100 Hz demo bag (60 000 speed samples), the replay loop timed (bag
+   reading and zone map build apart), with outputs on (MCAP bag and .rrd) and off (a fleet
+   replay's): the Theil-Sen trend (``trend_pairs: all``, the default, the same state changes
+   as before) and Theil's disjoint pairs, beside the reference of 2026-12-15 (issue 19: 49 s,
+   ~1 200 samples/s) and the 50 000 samples/s target; the CPU time of the replay thread, the
+   basis updates on it and the two writer threads, and from these the replay rate the
+   outputs alone would allow on one core.
 7. Fleet: the demo fleet (3 turbines, 6 readable bags of 240 s at 20 Hz and one damaged) on a
    local Ray with 1 and 2 workers, fresh stores; bags/s and samples/s, Ray's start-up apart.
 """
@@ -29,8 +31,8 @@ REFERENCE_2026_12_15 = 1200.0      # samples/s (issue 19: 60 000 samples in 49 s
 TARGET = 50_000.0
 
 
-def _timed_loop(bag, settings, out) -> tuple[float, int, int]:
-    """(loop seconds, samples, state changes) of one replay; only the replay loop timed."""
+def _timed_loop(bag, settings, out) -> tuple[float, object]:
+    """(loop seconds, ReplayResult) of one replay; only the replay loop timed."""
     spent = {}
     run = replay_mod._run
 
@@ -45,22 +47,34 @@ def _timed_loop(bag, settings, out) -> tuple[float, int, int]:
         res = replay_mod.replay(bag, settings, out)
     finally:
         replay_mod._run = run
-    return spent['loop'], res.samples, len(res.changes)
+    return spent['loop'], res
 
 
 def replay_throughput():
-    print('\n6. replay of a 10 min, 100 Hz demo bag, outputs on (MCAP + .rrd), the loop timed')
+    print('\n6. replay of a 10 min, 100 Hz demo bag, the loop timed; CPU per thread')
     cfg = load_params_file(ROOT / 'config' / 'monitor.yaml')
+    off = dict(mcap_enabled=False, rerun_enabled=False)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag600'
         write_demo_bag(bag, 600.0, 100.0)
         replay_mod.replay(bag, cfg, Path(tmp) / 'warm')     # zone map cached, kernels loaded
         for pairs in ('all', 'disjoint'):
-            loop, n, changes = _timed_loop(bag, cfg.replace(trend_pairs=pairs),
-                                           Path(tmp) / pairs)
-            print(f'   trend_pairs {pairs:8s}: {n} samples in {loop:.1f} s = {n / loop:7.0f} '
-                  f'samples/s ({changes} state changes); {n / loop / REFERENCE_2026_12_15:.1f}x '
-                  f'the 2026-12-15 figure, {100 * n / loop / TARGET:.0f} % of the target')
+            runs = {}
+            for outputs in ('on', 'off'):
+                c = cfg.replace(trend_pairs=pairs, **({} if outputs == 'on' else off))
+                runs[outputs] = loop, res = _timed_loop(bag, c, Path(tmp) / (pairs + outputs))
+                n, cpu = res.samples, res.cpu_s
+                print(f'   trend_pairs {pairs:8s} outputs {outputs:3s}: {n} samples in '
+                      f'{loop:.2f} s = {n / loop:6.0f} samples/s ({len(res.changes)} state '
+                      f'changes); {n / loop / REFERENCE_2026_12_15:4.1f}x the 2026-12-15 '
+                      f'figure, {100 * n / loop / TARGET:3.0f} % of the target; CPU s: '
+                      + ', '.join(f'{k} {v:.2f}' for k, v in cpu.items()))
+            (_, on), (_, off_res) = runs['on'], runs['off']
+            outputs_cpu = sum(on.cpu_s.values()) - on.cpu_s['basis'] - off_res.cpu_s['loop']
+            print(f'   -> the outputs (basis updates, messages, bag and recording writers) cost '
+                  f'{outputs_cpu:.2f} s CPU: with a monitor that took no time at all, one core '
+                  f'would replay at most {on.samples / outputs_cpu:.0f} samples/s with outputs '
+                  'on')
 
 
 def fleet_throughput():

@@ -46,6 +46,7 @@ class SinkThread:
         self.errors: list[str] = []
         self.stuck = False
         self._busy_since: float | None = None
+        self.cpu_s = 0.0                 # CPU time of this thread's writes [s]
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f'sink {name}', daemon=True)
         self._thread.start()
@@ -138,6 +139,7 @@ class SinkThread:
                 self._drop()
                 continue
             self._busy_since = time.monotonic()
+            cpu0 = time.thread_time()
             try:
                 fn()
             except Exception as exc:  # noqa: BLE001 - report it, the monitor goes on
@@ -146,4 +148,5 @@ class SinkThread:
                     self.errors.append(msg)
             finally:
                 self._busy_since = None
+                self.cpu_s += time.thread_time() - cpu0
         self._done.set()

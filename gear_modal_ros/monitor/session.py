@@ -192,10 +192,12 @@ class MonitorPipeline:
         self.model = model
         self.zone_map = zone_map
         self.settings = settings
+        self._teeth = (None, 0.0)               # (model, its omega_per_speed)
         self.predictor = ResonancePredictor(zone_map, settings.prediction, self.wheel_teeth)
         self.tracker = basis_tracker(model, settings.zones.harmonics, settings.zones)
         self._levels: dict[int, int] = {}
         self.reanchors = 0
+        self.basis_cpu_s = 0.0                  # CPU time of the basis updates [s]
         self._last_basis_t: float | None = None
         self._last_eval_t: float | None = None
 
@@ -203,8 +205,11 @@ class MonitorPipeline:
     def wheel_teeth(self) -> float:
         """Omega per unit speed of the shaft the sources measure: the wheel's teeth, or for a
         drivetrain the first stage's mesh frequency per unit input speed
-        (:attr:`GearModel.omega_per_speed`)."""
-        return self.model.omega_per_speed
+        (:attr:`GearModel.omega_per_speed`; kept per model: every sample asks)."""
+        model, teeth = self._teeth
+        if model is not self.model:
+            self._teeth = model, teeth = self.model, self.model.omega_per_speed
+        return teeth
 
     def swap(self, model, zone_map, settings: MonitorSettings):
         """Continue with a rebuilt model, zone map or settings; the speed trend, the levels
@@ -280,9 +285,14 @@ class MonitorPipeline:
         return None
 
     def update_basis(self, omega_rad_s: float, t_s: float | None = None):
-        """Continuation update of the basis (re-anchors itself on big jumps)."""
+        """Continuation update of the basis (re-anchors itself on big jumps); its CPU time
+        adds to ``basis_cpu_s``."""
         self._last_basis_t = t_s
-        return self.tracker.update(omega_rad_s)
+        cpu0 = time.thread_time()
+        try:
+            return self.tracker.update(omega_rad_s)
+        finally:
+            self.basis_cpu_s += time.thread_time() - cpu0
 
     def torque_change(self, torque_N_m: float) -> float | None:
         """The torque to rebuild the stiffness at, or None while within

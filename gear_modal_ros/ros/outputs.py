@@ -96,6 +96,7 @@ class MonitorOutputs:
         self._last_diag_ns: int | None = None
         self._t_ns = 0                  # newest sample time seen: dates session events
         self.log_errors: list[str] = []
+        self.sink_cpu_s: dict[str, float] = {}  # CPU time of each writer thread, at close [s]
         # callable t_ns -> extra statuses (input health), built only when diagnostics go out
         self.extra_statuses: Callable[[int], list] | None = None
         # callable (running settings, reason) when settings could not be put in service
@@ -301,7 +302,10 @@ class MonitorOutputs:
             if sink is not None:
                 sink.begin_close(owners[key].close)
         for key, sink in self.sinks.items():
-            if sink is not None and not sink.join(deadline - time.monotonic()):
+            joined = sink is not None and sink.join(deadline - time.monotonic())
+            if sink is not None:
+                self.sink_cpu_s[key] = sink.cpu_s
+            if sink is not None and not joined:
                 why = sink.check() or 'not finished'
                 hint = (' (run gear-modal recover on the bag: every completed chunk is '
                         'readable)') if key == 'bag' else ''

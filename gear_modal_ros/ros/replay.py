@@ -8,6 +8,8 @@ the same warnings as the live node. Outputs go to an MCAP bag and an .rrd like t
 """
 from __future__ import annotations
 
+import time
+
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -41,6 +43,9 @@ class ReplayResult:
     load_changes: list = field(default_factory=list)     # (log time ns, pinion torque N m)
     events: list = field(default_factory=list)           # ZoneEvent: zones entered and left
     unfinished: list = field(default_factory=list)       # outputs that could not be finished
+    # CPU time [s]: the replay loop's thread ('loop', the basis updates' share in 'basis'),
+    # and the bag and recording writer threads ('bag', 'rerun')
+    cpu_s: dict = field(default_factory=dict)
 
 
 def choose_source(topics: dict, cfg: MonitorSettings, topic: str | None = None) -> SpeedSource:
@@ -156,11 +161,15 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
         session = MonitorSession(first, build_monitor, out, InlineBuilds(), sources=[src])
         out.bind(res, observer(session) if observer is not None else None)
         out.extra_statuses = input_statuses(out, session)
+        cpu0 = time.thread_time()
         _run(session, out, msgs, src, torque_topic, res, progress)
+        res.cpu_s['loop'] = time.thread_time() - cpu0
     finally:
         status = out.logging_status()
         out.close(timeout_s=10.0)
+        res.cpu_s.update(out.sink_cpu_s)
         if session is not None:
+            res.cpu_s['basis'] = session.pipe.basis_cpu_s
             session.close()
     res.problems += out.log_errors + ([status[1]] if status else [])
     res.unfinished = list(out.unfinished)
