@@ -429,50 +429,72 @@ def _band_build(tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
 @njit(cache=True)
 def _band_shift(B, below, a, b, tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
     """The band ``B`` (slopes in [a, b), ``below`` of them under a) of the points [s, e)
-    moved to hold the ranks [r_lo, r_hi]: one pass over the pairs finds the slopes beyond
-    the band on the side the statistics went, only those are sorted, and the far side is
-    trimmed (equal slopes kept together). Returns (band, below, a, b, ok); not ok (a jump
-    past the whole band, or counts that do not add up): build it afresh."""
-    m, nb = e - s, B.size
-    n_up = m * (m - 1) // 2 - below - nb
-    if n_up < 0 or r_lo >= below + nb or r_hi < below:
+    moved to hold the ranks [r_lo, r_hi]: on a side that lacks ranks, one pass over the pairs
+    gathers the slopes of a range beyond the band guessed from its density at that edge (the
+    whole side if the guess falls short); only those are sorted. A side with ranks to spare is
+    trimmed, equal slopes kept together. Returns (band, below, a, b, ok); not ok (a jump past
+    the whole band, or counts that do not add up): build it afresh."""
+    nb = B.size
+    n_up = (e - s) * (e - s - 1) // 2 - below - nb
+    if n_up < 0 or nb < 2 or r_lo >= below + nb or r_hi < below:
         return B, below, a, b, False
-    low, up = np.empty(below), np.empty(n_up)
-    nl = nu = 0
-    for i in range(s, e):
-        for k in range(i + 1, e):
-            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
-            if v < a:
-                if nl == below:
-                    return B, below, a, b, False
-                low[nl] = v
-                nl += 1
-            elif v >= b:
-                if nu == n_up:
-                    return B, below, a, b, False
-                up[nu] = v
-                nu += 1
-    if nl != below or nu != n_up:
-        return B, below, a, b, False
-    if r_lo < below:                            # extend down to the value at rank r_lo
-        a2 = np.partition(low, r_lo)[r_lo] if r_lo > 0 else -np.inf
-        ext_lo = np.sort(low[low >= a2])
-        k0, below2 = 0, below - ext_lo.size
+    need_lo, need_hi = below - r_lo, r_hi - below - nb + 1      # ranks missing per side
+    for wide in range(2):                       # a guessed range, then the whole side
+        ga, gb = a, b
+        if need_lo > 0:
+            q = min(need_lo, nb - 1)
+            ga = a - 1.5 * (B[q] - B[0]) * need_lo / q if wide == 0 and r_lo > 0 else -np.inf
+            if not ga < a:                      # no spread at the edge to go by
+                ga = -np.inf
+        if need_hi > 0:
+            q = min(need_hi, nb - 1)
+            gb = b + 1.5 * (B[nb - 1] - B[nb - 1 - q]) * need_hi / q if wide == 0 else np.inf
+            if not gb > b:
+                gb = np.inf
+        if need_lo <= 0 and need_hi <= 0:       # nothing to gather: trimming only
+            ext_lo, ext_hi = B[:0], B[:0]
+            break
+        ext_lo, ext_hi, n_lo, n_hi = _gather(tb, wb, s, e, ga, a, b, gb, below, n_up)
+        if n_lo != below or n_hi != n_up:
+            return B, below, a, b, False
+        if ext_lo.size >= need_lo and ext_hi.size >= need_hi:
+            break
+    k0, top = 0, nb
+    if need_lo > 0:
+        a2, below2 = ga, below - ext_lo.size
     else:                                       # trim the bottom, keeping ties together
         k0 = r_lo - below
         while k0 > 0 and B[k0 - 1] == B[k0]:
             k0 -= 1
-        a2 = B[k0] if k0 > 0 else a
-        ext_lo, below2 = low[:0], below + k0
-    if r_hi - below >= nb:                      # extend up to the value at rank r_hi
-        v = np.partition(up, r_hi - below - nb)[r_hi - below - nb]
-        ext_hi, rest = np.sort(up[up <= v]), up[up > v]
-        top, b2 = nb, rest.min() if rest.size else np.inf
+        a2, below2 = (B[k0] if k0 > 0 else a), below + k0
+    if need_hi > 0:
+        b2 = gb
     else:                                       # trim the top, keeping ties together
         top = np.searchsorted(B, B[r_hi - below], side='right')
         b2 = B[top] if top < nb else b
-        ext_hi = up[:0]
     return np.concatenate((ext_lo, B[k0:top], ext_hi)), below2, a2, b2, True
+
+
+@njit(cache=True)
+def _gather(tb, wb, s, e, ga, a, b, gb, n_lo_max, n_hi_max):  # pragma: no cover - compiled
+    """The slopes of the points [s, e) in [ga, a) and in [b, gb), sorted, and the counts of
+    all slopes below a and from b up (a check on the band's bookkeeping)."""
+    lo, hi = np.empty(n_lo_max), np.empty(n_hi_max)
+    nl = nh = c_lo = c_hi = 0
+    for i in range(s, e):
+        for k in range(i + 1, e):
+            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            if v < a:
+                c_lo += 1
+                if v >= ga and nl < n_lo_max:
+                    lo[nl] = v
+                    nl += 1
+            elif v >= b:
+                c_hi += 1
+                if v < gb and nh < n_hi_max:
+                    hi[nh] = v
+                    nh += 1
+    return np.sort(lo[:nl]), np.sort(hi[:nh]), c_lo, c_hi
 
 
 @njit(cache=True)

@@ -259,3 +259,36 @@ def test_slope_merge_refuses_a_missing_value_instead_of_failing():
                                                                           5.0]):
         out, ok = _merge(S, np.array(rem), np.empty(0))
         assert not ok and out.size == 0
+
+
+@pytest.mark.parametrize('kind', ['noisy', 'quantised', 'glitchy'])
+def test_slope_band_shift_holds_exactly_the_slopes_of_its_range(kind):
+    """_band_shift, moved down, up or trimmed from bands built anywhere (a guessed range that
+    falls short on a glitch's far slopes, runs of equal slopes), returns a band that holds
+    every slope of the window in [a, b), sorted, the count below a, and the ranks asked."""
+    from gear_modal_ros.monitor.trend import _band_build, _band_shift
+    rng = np.random.default_rng(3)
+    m = 120
+    t = np.cumsum(rng.uniform(0.005, 0.015, m))
+    w = 500.0 + 3.0 * t + rng.normal(0.0, 0.3, m)
+    if kind == 'quantised':
+        w = np.round(w)
+    if kind == 'glitchy':
+        w[rng.choice(m, 12, replace=False)] += rng.choice([-400.0, 400.0], 12)
+    i, j = np.triu_indices(m, 1)
+    S = np.sort((w[j] - w[i]) / (t[j] - t[i]))
+    nt, shifted = S.size, 0
+    for _ in range(60):
+        r0 = int(rng.integers(0, nt - 400))
+        B, below, a, b = _band_build(t, w, 0, m, r0, r0 + 300)
+        r_lo = int(np.clip(r0 + rng.integers(-450, 450), 0, nt - 301))
+        B2, below2, a2, b2, ok = _band_shift(B, below, a, b, t, w, 0, m, r_lo, r_lo + 300)
+        if not ok:                                       # only for a jump past the band
+            assert r_lo >= below + B.size or r_lo + 300 < below
+            continue
+        shifted += 1
+        inside = S[(S >= a2) & (S < b2)]
+        np.testing.assert_array_equal(B2, inside)
+        assert below2 == np.count_nonzero(S < a2)
+        assert below2 <= r_lo and r_lo + 300 < below2 + B2.size
+    assert shifted >= 30
