@@ -6,7 +6,8 @@ benchmarks/fleet_bench.py``).
    replay's): the Theil-Sen trend (``trend_pairs: all``, the default, the same state changes
    as before) and Theil's disjoint pairs, beside the reference of 2026-12-15 (issue 19: 49 s,
    ~1 200 samples/s) and the 50 000 samples/s target; the CPU time of the replay thread, the
-   basis updates on it and the two writer threads, and from these the replay rate the
+   basis updates on it and the two writer threads, the whole process's (native threads too),
+   and from the process CPU with outputs on less that with them off the replay rate the
    outputs alone would allow on one core.
 7. Fleet: the demo fleet (3 turbines, 6 readable bags of 240 s at 20 Hz and one damaged) on a
    local Ray with 1 and 2 workers, fresh stores; bags/s and samples/s, Ray's start-up apart.
@@ -31,8 +32,9 @@ REFERENCE_2026_12_15 = 1200.0      # samples/s (issue 19: 60 000 samples in 49 s
 TARGET = 50_000.0
 
 
-def _timed_loop(bag, settings, out) -> tuple[float, object]:
-    """(loop seconds, ReplayResult) of one replay; only the replay loop timed."""
+def _timed_loop(bag, settings, out) -> tuple[float, object, float]:
+    """(loop seconds, ReplayResult, process CPU seconds of the whole replay) of one replay;
+    the process CPU also counts the native threads (Rerun's encoder and file writer)."""
     spent = {}
     run = replay_mod._run
 
@@ -43,11 +45,12 @@ def _timed_loop(bag, settings, out) -> tuple[float, object]:
         finally:
             spent['loop'] = time.perf_counter() - t0
     replay_mod._run = timed
+    cpu0 = time.process_time()
     try:
         res = replay_mod.replay(bag, settings, out)
     finally:
         replay_mod._run = run
-    return spent['loop'], res
+    return spent['loop'], res, time.process_time() - cpu0
 
 
 def replay_throughput():
@@ -59,22 +62,24 @@ def replay_throughput():
         write_demo_bag(bag, 600.0, 100.0)
         replay_mod.replay(bag, cfg, Path(tmp) / 'warm')     # zone map cached, kernels loaded
         for pairs in ('all', 'disjoint'):
-            runs = {}
+            process_cpu = {}
             for outputs in ('on', 'off'):
                 c = cfg.replace(trend_pairs=pairs, **({} if outputs == 'on' else off))
-                runs[outputs] = loop, res = _timed_loop(bag, c, Path(tmp) / (pairs + outputs))
+                out = Path(tmp) / (pairs + outputs)
+                loop, res, process_cpu[outputs] = _timed_loop(bag, c, out)
                 n, cpu = res.samples, res.cpu_s
                 print(f'   trend_pairs {pairs:8s} outputs {outputs:3s}: {n} samples in '
                       f'{loop:.2f} s = {n / loop:6.0f} samples/s ({len(res.changes)} state '
                       f'changes); {n / loop / REFERENCE_2026_12_15:4.1f}x the 2026-12-15 '
                       f'figure, {100 * n / loop / TARGET:3.0f} % of the target; CPU s: '
-                      + ', '.join(f'{k} {v:.2f}' for k, v in cpu.items()))
-            (_, on), (_, off_res) = runs['on'], runs['off']
-            outputs_cpu = sum(on.cpu_s.values()) - on.cpu_s['basis'] - off_res.cpu_s['loop']
-            print(f'   -> the outputs (basis updates, messages, bag and recording writers) cost '
-                  f'{outputs_cpu:.2f} s CPU: with a monitor that took no time at all, one core '
-                  f'would replay at most {on.samples / outputs_cpu:.0f} samples/s with outputs '
-                  'on')
+                      + ', '.join(f'{k} {v:.2f}' for k, v in cpu.items())
+                      + f' (basis in loop); process {process_cpu[outputs]:.2f}')
+            outputs_cpu = process_cpu['on'] - process_cpu['off']
+            if outputs_cpu > 0:
+                print(f'   -> the outputs (basis updates, messages, bag and recording, their '
+                      f'threads) cost {outputs_cpu:.2f} s CPU: with a monitor that took no time '
+                      f'at all, one core would replay at most {n / outputs_cpu:.0f} samples/s '
+                      'with outputs on')
 
 
 def fleet_throughput():

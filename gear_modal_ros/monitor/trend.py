@@ -9,7 +9,7 @@ newest time. Two estimators (``pairs``), both kept up to date sample by sample:
   interval bounds, ~1 900 ranks apart at m = 200), so only a band of the slopes around them
   is kept sorted, with a count of those below it: a new sample's m - 1 slopes and the oldest
   point's are counted or merged in one compiled pass (:func:`_band_sync`), and when the
-  statistics drift out of the band it is moved after them by one pass over the pairs that
+  statistics drift out of the band it is moved after them by a pass over the pairs that
   sorts only the slopes it gains (:func:`_band_shift`). At m = 200 that is ~4 300 of the
   19 900 slopes; partially sorting all of them would take 0.6 ms. Tolerates ~29 % outliers.
 - ``disjoint``: Theil's (1950) abbreviated method, the median of the slopes of the pairs
@@ -117,7 +117,9 @@ class SpeedTrend:
         self._band: np.ndarray | None = None
         self._below, self._ab, self._band_at = 0, (-math.inf, math.inf), (0, 0)
         self.band_builds = 0          # how often the slope band was built from scratch
-        self.band_shifts = 0          # and moved to statistics that left it
+        self.band_shifts = 0          # and moved (or trimmed) after the statistics
+        self._band_floor = 0          # the band's size after its last move: ties can keep
+        #                               it wider than asked, so only twice that is too wide
         self._pairs = 'all'
         self.pairs = pairs            # checked there
 
@@ -217,8 +219,8 @@ class SpeedTrend:
         self._band, self._below, self._band_at = (out if ok else None), below, (s, e)
 
     def _sen_slopes(self, m: int, ties: float) -> tuple[float, float, float]:
-        """The Theil-Sen slope and interval of the window from the slope band, rebuilt
-        around the statistics' ranks when it no longer holds them."""
+        """The Theil-Sen slope and interval of the window from the slope band, moved after
+        the statistics' ranks when it no longer holds them (built afresh if that fails)."""
         self._sync_band()
         nt = m * (m - 1) // 2
         lo_i, hi_i, mid = _sen_ranks(nt, m, ties)
@@ -226,17 +228,19 @@ class SpeedTrend:
         margin = max(nt // BAND_MARGIN_DIV, 16)
         r_lo, r_hi = max(lo_i - margin, 0), min(hi_i + margin, nt - 1)
         if B is not None and (below > lo_i or hi_i >= below + len(B)
-                              or len(B) > 2 * (r_hi - r_lo + 1)):
+                              or len(B) > 2 * max(r_hi - r_lo + 1, self._band_floor)):
             # a statistic left the band, or it grew twice too wide (the window filling)
             a, b = self._ab
             B, below, a, b, ok = _band_shift(B, below, a, b, self._tb, self._wb, self._s,
                                              self._e, r_lo, r_hi)
             self._band, self._below, self._ab = (B if ok else None), below, (a, b)
-            self.band_shifts += 1
+            self.band_shifts += ok
+            self._band_floor = len(B)
         if self._band is None:
             B, below, a, b = _band_build(self._tb, self._wb, self._s, self._e, r_lo, r_hi)
             self._band, self._below, self._ab = B, below, (a, b)
             self._band_at = (self._s, self._e)
+            self._band_floor = len(B)
             self.band_builds += 1
         return (float(0.5 * (B[mid[0] - below] + B[mid[1] - below])), float(B[lo_i - below]),
                 float(B[hi_i - below]))
@@ -429,11 +433,12 @@ def _band_build(tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
 @njit(cache=True)
 def _band_shift(B, below, a, b, tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
     """The band ``B`` (slopes in [a, b), ``below`` of them under a) of the points [s, e)
-    moved to hold the ranks [r_lo, r_hi]: on a side that lacks ranks, one pass over the pairs
-    gathers the slopes of a range beyond the band guessed from its density at that edge (the
-    whole side if the guess falls short); only those are sorted. A side with ranks to spare is
-    trimmed, equal slopes kept together. Returns (band, below, a, b, ok); not ok (a jump past
-    the whole band, or counts that do not add up): build it afresh."""
+    moved to hold the ranks [r_lo, r_hi]: on a side that lacks ranks, a pass over the pairs
+    gathers the slopes of a range beyond the band guessed from its density at that edge (a
+    second pass takes the whole side if the guess falls short); only those are sorted. A side
+    with ranks to spare is trimmed, equal slopes kept together. Returns (band, below, a, b,
+    ok); not ok (fewer than 2 slopes in the band, a jump past the whole band, or counts that
+    do not add up): build it afresh. b = inf is a band open at the top (it holds inf slopes)."""
     nb = B.size
     n_up = (e - s) * (e - s - 1) // 2 - below - nb
     if n_up < 0 or nb < 2 or r_lo >= below + nb or r_hi < below:
@@ -489,7 +494,7 @@ def _gather(tb, wb, s, e, ga, a, b, gb, n_lo_max, n_hi_max):  # pragma: no cover
                 if v >= ga and nl < n_lo_max:
                     lo[nl] = v
                     nl += 1
-            elif v >= b:
+            elif v >= b and b < np.inf:
                 c_hi += 1
                 if v < gb and nh < n_hi_max:
                     hi[nh] = v
@@ -516,7 +521,7 @@ def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - comp
             v = (wb[k] - wb[i]) / (tb[k] - tb[i])
             if v < a:
                 below -= 1
-            elif v < b:
+            elif v < b or b == np.inf:
                 rem[r] = v
                 r += 1
     for j in range(e0, e):
@@ -524,7 +529,7 @@ def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - comp
             v = (wb[j] - wb[i]) / (tb[j] - tb[i])
             if v < a:
                 below += 1
-            elif v < b:
+            elif v < b or b == np.inf:
                 new[q] = v
                 q += 1
     out, ok = _merge(B, np.sort(rem[:r]), np.sort(new[:q]))
@@ -534,9 +539,9 @@ def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - comp
 @njit(cache=True)
 def _merge(S, rem, new):  # pragma: no cover - compiled
     """The sorted slopes ``S`` without the sorted values ``rem`` and with the sorted values
-    ``new``: (merged, ok); ok is False (and merged empty) if a value of ``rem`` is not there. The ~2 m changes are found
-    by binary search from the last one and the runs between them copied whole, instead of a
-    compare per element of the ~m^2 / 2 slopes."""
+    ``new``: (merged, ok); ok is False (and merged empty) if a value of ``rem`` is not there.
+    The changes are found by binary search from the last one and the runs between them copied
+    whole, instead of a compare per element."""
     out = np.empty(S.size + new.size)          # room even if a value to remove is missing
     i = o = j = k = 0
     while j < rem.size or k < new.size:

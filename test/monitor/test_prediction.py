@@ -241,7 +241,7 @@ def test_sliding_theil_sen_equals_a_fresh_fit_sample_by_sample(kind):
         assert est.rate_rad_s2 == slope, k
         assert est.omega_rad_s == float(np.median(y - slope * (t - t[-1]))), k
         assert est.rate_sigma_rad_s2 == max((hi - lo) / (2 * 1.96), 0.0), k
-    assert tr.band_shifts >= 20 and tr.band_builds <= 10
+    assert tr.band_shifts >= 8 and tr.band_builds <= 10
 
 
 def test_slope_merge_refuses_a_missing_value_instead_of_failing():
@@ -292,3 +292,25 @@ def test_slope_band_shift_holds_exactly_the_slopes_of_its_range(kind):
         assert below2 == np.count_nonzero(S < a2)
         assert below2 <= r_lo and r_lo + 300 < below2 + B2.size
     assert shifted >= 30
+
+
+def test_theil_sen_band_keeps_infinite_slopes_and_settles_on_ties():
+    """Slopes of +-inf (values near the float limit) stay in the band open at the top: every
+    estimate equals a fresh fit; on a constant quantised speed the band, held wide by its ties,
+    is not moved again at every estimate."""
+    tr = SpeedTrend(10.0, 5, 3, 'all')
+    for k, y in enumerate([0.0, 1.0, 2.0, 1.7e308, -1.7e308, 3.0, 4.0, 5.0, 6.0, 7.0]):
+        tr.add(0.01 * k, y)
+        est = tr.estimate()
+        if len(tr) >= 3:
+            t, w = tr._tb[tr._s:tr._e], tr._wb[tr._s:tr._e]
+            with np.errstate(over='ignore'):            # the reference's inf slopes
+                slope, lo, hi = theil_sen(t, w)
+            np.testing.assert_equal((est.rate_rad_s2, est.rate_sigma_rad_s2),
+                                    (slope, max((hi - lo) / (2 * 1.96), 0.0)))
+    flat = SpeedTrend(5.0)
+    for k in range(600):
+        flat.add(0.01 * k, 500.0 + (k % 50 == 0))
+        if k > 250:
+            assert flat.estimate().rate_rad_s2 == 0.0
+    assert flat.band_shifts < 20
