@@ -56,13 +56,24 @@ class LiveNode:
                                                  reliability=ReliabilityPolicy.RELIABLE))
         self.pub = self.node.create_publisher(Float64, '/test/speed', qos_profile_sensor_data)
         self.Float64 = Float64
-        threading.Thread(target=lambda: rclpy.spin(self.node), daemon=True).start()
+        # an executor of its own, stopped before the node is destroyed: rclpy.spin on a
+        # destroyed node could spin hot holding the GIL (a CI run hung 20 min in close())
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._closing = threading.Event()
+        self._spinner = threading.Thread(target=self._spin, daemon=True)
+        self._spinner.start()
         t0 = time.monotonic()
         while wait_for_input and self.pub.get_subscription_count() == 0:
             assert self.proc.poll() is None, open(self.log.name).read()
             assert time.monotonic() - t0 < 120
             time.sleep(0.1)
         time.sleep(0.3)
+
+    def _spin(self):
+        while not self._closing.is_set():
+            self.executor.spin_once(timeout_sec=0.1)
 
     def _on_diag(self, msg):
         self.stamped.append((time.monotonic(), msg))
@@ -94,15 +105,24 @@ class LiveNode:
         return fut.result().results
 
     def close(self):
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
+        """End the node (SIGTERM; its stacks and SIGKILL if it hangs), then stop the driver's
+        executor, destroy its node and shut rclpy down, in that order."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
                 self.proc.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 self.hung_stacks = self._stacks_and_kill()
+        self.stop_driver()
         self.log.close()
+
+    def stop_driver(self):
+        """Stop the driver's executor, then destroy its node and shut rclpy down."""
+        self._closing.set()
+        self._spinner.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
 
     def _stacks_and_kill(self):
         """A node that does not end on SIGTERM: its thread stacks (faulthandler on SIGUSR1),

@@ -97,8 +97,7 @@ def test_disk_full_keeps_monitoring(tmp_path):
             arrivals = [ta for ta, _ in live.stamped if ta >= t_start + 0.5]
             s3, kv3 = live.status('mode 3 (399 Hz)')
         finally:
-            live.node.destroy_node()
-            live.rclpy.try_shutdown()
+            live.stop_driver()
             t_term = time.monotonic()
             live.proc.send_signal(signal.SIGTERM)
             try:
