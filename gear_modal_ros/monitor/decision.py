@@ -193,6 +193,10 @@ def load_kernels() -> None:
     for k in range(8):
         tr.add(0.1 * k, float(k % 3))
         tr.estimate()
+    from .zone_data import _interp                   # the maps' interpolation, both layouts
+    xp = np.array([0.0, 1.0])
+    _interp(0.5, xp, xp)
+    _interp(0.5, xp, np.zeros((2, 2), complex)[:, 0].real)
     z = np.zeros((1, len(ZONE_COLS)))
     decide_rows(z, np.zeros(8), np.zeros((1, len(ROW_FIELDS))), np.full((1, 1), np.nan),
                 np.zeros(1, np.int8), np.full((1, 2), -1.0),

@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from .settings import ZoneSettings
 
@@ -180,13 +181,15 @@ class ZoneMap:
         for an array of Omega."""
         n = (self.nf.shape[2] - 1) // 2
         y = self._log_nf[:, mode - 1, n + harmonic]
-        v = np.exp(np.interp(omega_rad_s, self.omega_rad_s, y))
-        return float(v) if np.ndim(v) == 0 else v
+        if np.ndim(omega_rad_s) == 0:
+            return float(np.exp(_interp(float(omega_rad_s), self.omega_rad_s, y)))
+        return np.exp(np.interp(omega_rad_s, self.omega_rad_s, y))
 
     def eigenvalue_at(self, mode: int, omega_rad_s: float) -> complex:
         lam = self.eigenvalues[:, mode - 1]
-        return complex(np.interp(omega_rad_s, self.omega_rad_s, lam.real),
-                       np.interp(omega_rad_s, self.omega_rad_s, lam.imag))
+        om = float(omega_rad_s)
+        return complex(_interp(om, self.omega_rad_s, lam.real),
+                       _interp(om, self.omega_rad_s, lam.imag))
 
     def zone_nf(self, zone: Zone, omega_rad_s):
         """NF_(mode, harmonic) of ``zone`` at Omega (a drivetrain map asks the zone's stage)."""
@@ -196,7 +199,7 @@ class ZoneMap:
         """Truncation error estimate of the mode's eigenvalue at Omega [1/s] (NaN: unknown)."""
         if self.errors is None:
             return float('nan')
-        return float(np.interp(omega_rad_s, self.omega_rad_s, self.errors[:, mode - 1]))
+        return _interp(float(omega_rad_s), self.omega_rad_s, self.errors[:, mode - 1])
 
     @property
     def modes(self) -> list[int]:
@@ -313,3 +316,10 @@ class DrivetrainZoneMap(ZoneMap):
         out['stages'] = {st: {'scale': self.scales[st], 'key': zm.key}
                          for st, zm in self.stages.items()}
         return out
+
+
+@njit(cache=True)
+def _interp(x, xp, fp):  # pragma: no cover - compiled
+    """np.interp at one point, compiled: the same number, without numpy's call overhead and
+    without letting go of the GIL (a busy writer thread would keep it up to 5 ms)."""
+    return np.interp(x, xp, fp)

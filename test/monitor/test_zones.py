@@ -115,3 +115,26 @@ def test_time_to_entry_on_paper_map(paper_zones):
             assert r3.time_to_entry_s == pytest.approx(exact, rel=0.05)
             if abs(exact - 30.0) > 2.0:                 # WARN within the 30 s horizon
                 assert r3.level == (Level.WARN if exact < 30.0 else Level.OK)
+
+
+def test_map_lookups_are_numpys_interpolation(paper_zones):
+    """The compiled one-point lookups of a map (eigenvalue, error, NF: every record asks them)
+    give numpy's np.interp numbers exactly, on grid points, between them and beyond the grid."""
+    zm = paper_zones
+    om = zm.omega_rad_s
+    rng = np.random.default_rng(5)
+    points = np.concatenate([om[::37], rng.uniform(om[0] - 50.0, om[-1] + 50.0, 300)])
+    n = (zm.nf.shape[2] - 1) // 2
+    for mode in zm.modes:
+        lam = zm.eigenvalues[:, mode - 1]
+        for x in points:
+            assert zm.eigenvalue_at(mode, x) == complex(np.interp(x, om, lam.real),
+                                                        np.interp(x, om, lam.imag))
+            if zm.errors is not None:
+                assert zm.error_at(mode, x) == float(np.interp(x, om, zm.errors[:, mode - 1]))
+            for k in (-1, 2):
+                y = zm._log_nf[:, mode - 1, n + k]
+                assert zm.nf_at(mode, k, x) == float(np.exp(np.interp(x, om, y)))
+    np.testing.assert_array_equal(zm.nf_at(zm.modes[0], 1, points[:5]),
+                                  np.exp(np.interp(points[:5], om,
+                                                   zm._log_nf[:, zm.modes[0] - 1, n + 1])))
