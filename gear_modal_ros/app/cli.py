@@ -731,7 +731,11 @@ def _print_table(title: str, head: tuple, rows: list):
 
 
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    """SIGTERM and Ctrl-C: a running replay stops at its next message; anything else (or a
+    second signal) is interrupted at once."""
+    replay = sys.modules.get('gear_modal_ros.ros.replay')     # loaded if a replay runs
+    if replay is None or not replay.request_stop():
+        raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -742,6 +746,7 @@ def main(argv=None) -> int:
     if args.command != 'monitor':
         # SIGTERM ends a replay or a sweep like Ctrl-C: outputs are finished on the way out
         signal.signal(signal.SIGTERM, _interrupt)
+        signal.signal(signal.SIGINT, _interrupt)
     try:
         if args.command == 'monitor':
             return cmd_monitor(args, rest)

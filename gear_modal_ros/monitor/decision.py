@@ -183,16 +183,20 @@ _LOADED = []
 
 
 def load_kernels() -> None:
-    """Compile (first run: ~2.5 s) or load from numba's cache (~0.3 s) the kernel and the
-    speed trend's, once per process: the predictor calls this when it is made, so the first
-    evaluation on the sample path does not wait for them."""
+    """Compile (first run: ~2.5 s) or load from numba's cache (~0.3 s) the kernel, the speed
+    trend's and the zone map's, once per process: the predictor calls this when it is made, so
+    no evaluation on the sample path waits for a compile (a test checks that a run compiles
+    nothing more)."""
     if _LOADED:
         return
-    from .trend import SpeedTrend
-    tr = SpeedTrend(1.0, min_samples=3)            # the trend's kernels (merge, ties) too
+    from .trend import SpeedTrend, _band_build, _band_shift
+    tr = SpeedTrend(1.0, min_samples=3)            # the trend's kernels (sync, ties, level)
     for k in range(8):
         tr.add(0.1 * k, float(k % 3))
         tr.estimate()
+    t = np.arange(8.0)                             # a band moved: the shift and its gather,
+    band, below, a, b = _band_build(t, t * t, 0, 8, 10, 12)   # needed only once in a while
+    _band_shift(band, below, a, b, t, t * t, 0, 8, 2, 20)
     from .zone_data import _interp                   # the maps' interpolation, both layouts
     xp = np.array([0.0, 1.0])
     _interp(0.5, xp, xp)

@@ -8,6 +8,7 @@ the same warnings as the live node. Outputs go to an MCAP bag and an .rrd like t
 """
 from __future__ import annotations
 
+import threading
 import time
 
 from dataclasses import dataclass, field
@@ -176,9 +177,37 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
     return res
 
 
+#: a stop asked for (SIGTERM, Ctrl-C) while a replay loop runs: the loop ends at the next
+#: message, never inside a compiled kernel or a writer (an exception raised there by a
+#: signal handler can surface as a SystemError instead of the interrupt)
+_STOP = threading.Event()
+_LOOPS = []                       # replay loops running in this process
+
+
+def request_stop() -> bool:
+    """Ask the running replay loop to stop at its next message (it raises
+    KeyboardInterrupt there). Returns False if no loop runs: the caller interrupts itself."""
+    if not _LOOPS or _STOP.is_set():
+        return False                      # a second request: interrupt at once
+    _STOP.set()
+    return True
+
+
 def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
          torque_topic, res: ReplayResult, progress: bool):
-    """The replay loop: every message in log-time order, with the live node's timer."""
+    """The replay loop (see :func:`_loop`), stoppable by :func:`request_stop`."""
+    _STOP.clear()
+    _LOOPS.append(True)
+    try:
+        _loop(session, out, msgs, src, torque_topic, res, progress)
+    finally:
+        _LOOPS.pop()
+        _STOP.clear()
+
+
+def _loop(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
+          torque_topic, res: ReplayResult, progress: bool):
+    """Every message in log-time order, with the live node's timer."""
     cls = message_class(src.msg_type)
     tcls = message_class(session.settings.inputs.torque_type) if torque_topic else None
     speed = [m for m in msgs if m.topic == src.topic]
@@ -189,6 +218,8 @@ def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
     stale_after_ns = int((session.settings.prediction.stale_s + TICK_S) * 1e9)
     last_ns = None
     for m in _progress(msgs, progress):
+        if _STOP.is_set():
+            raise KeyboardInterrupt
         out.clock_ns = m.log_time_ns
         if m.topic == torque_topic:
             out.log_input(m.topic, m.type, m.data, m.log_time_ns)

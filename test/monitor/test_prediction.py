@@ -314,3 +314,33 @@ def test_theil_sen_band_keeps_infinite_slopes_and_settles_on_ties():
         if k > 250:
             assert flat.estimate().rate_rad_s2 == 0.0
     assert flat.band_shifts < 20
+
+
+def _compiled_kernels():
+    from numba.core.registry import CPUDispatcher
+    import gear_modal_ros.monitor.decision as dec
+    import gear_modal_ros.monitor.trend as trd
+    import gear_modal_ros.monitor.zone_data as zd
+    return {f'{mod.__name__}.{name}': tuple(obj.signatures) for mod in (dec, trd, zd)
+            for name, obj in vars(mod).items() if isinstance(obj, CPUDispatcher)}
+
+
+@pytest.mark.parametrize('pairs', ['all', 'disjoint'])
+def test_the_sample_path_compiles_nothing_after_the_predictor_is_made(pairs):
+    """Every kernel the sample path calls is compiled (or loaded) when the predictor is made:
+    a run through both zones, with glitches, ramps that move the slope band and a STALE gap,
+    adds no compiled signature (a compile mid-run stalls the samples for seconds)."""
+    zm = synthetic_map()
+    p = ResonancePredictor(zm, PredictionSettings(horizon_s=20.0, trend_pairs=pairs))
+    before = _compiled_kernels()
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 60.0, 0.01)
+    w = 400.0 + 450.0 * np.sin(np.pi * t / 60.0) ** 2 + rng.normal(0.0, 0.3, t.size)
+    w[::997] += 300.0
+    for ti, wi in zip(t, w):
+        if not 30.0 < ti < 33.0:
+            p.add_speed(ti, wi)
+        for st in p.decide_lazy(ti).states if int(ti * 100) % 50 == 0 else ():
+            p.record(st)
+    assert p.trend.pairs != 'all' or p.trend.band_shifts > 5
+    assert _compiled_kernels() == before
