@@ -302,10 +302,11 @@ class MonitorOutputs:
             if sink is not None:
                 sink.begin_close(owners[key].close)
         for key, sink in self.sinks.items():
-            joined = sink is not None and sink.join(deadline - time.monotonic())
-            if sink is not None:
-                self.sink_cpu_s[key] = sink.cpu_s
-            if sink is not None and not joined:
+            if sink is None:
+                continue
+            joined = sink.join(deadline - time.monotonic())
+            self.sink_cpu_s[key] = sink.cpu_s
+            if not joined:
                 why = sink.check() or 'not finished'
                 hint = (' (run gear-modal recover on the bag: every completed chunk is '
                         'readable)') if key == 'bag' else ''
