@@ -44,7 +44,7 @@ TREND_PAIRS = ('disjoint', 'all')
 _Z95 = float(-ndtri(0.025))                  # two-sided 95 %: 1.95996...
 #: the slope band reaches 1/BAND_MARGIN_DIV of the pairs beyond the interval's order
 #: statistics on either side: at m = 200, ~4 300 of the 19 900 slopes, moved about once per
-#: 14 estimates on the demo bag (8 and 32 were measured slower in all)
+#: 20 estimates on the demo bag (8 and 32 were measured slower in all)
 BAND_MARGIN_DIV = 16
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -118,8 +118,8 @@ class SpeedTrend:
         self._below, self._ab, self._band_at = 0, (-math.inf, math.inf), (0, 0)
         self.band_builds = 0          # how often the slope band was built from scratch
         self.band_shifts = 0          # and moved (or trimmed) after the statistics
-        self._band_floor = 0          # the band's size after its last move: ties can keep
-        #                               it wider than asked, so only twice that is too wide
+        self._band_floor = 0          # a band that ties keep too wide after a move: only
+        #                               twice its size is too wide then (0: none)
         self._pairs = 'all'
         self.pairs = pairs            # checked there
 
@@ -227,21 +227,23 @@ class SpeedTrend:
         B, below = self._band, self._below
         margin = max(nt // BAND_MARGIN_DIV, 16)
         r_lo, r_hi = max(lo_i - margin, 0), min(hi_i + margin, nt - 1)
-        if B is not None and (below > lo_i or hi_i >= below + len(B)
-                              or len(B) > 2 * max(r_hi - r_lo + 1, self._band_floor)):
+        width = r_hi - r_lo + 1
+        missed = B is None or below > lo_i or hi_i >= below + len(B)      # a statistic left
+        moved = missed or len(B) > 2 * max(width, self._band_floor)
+        if B is not None and moved:
             # a statistic left the band, or it grew twice too wide (the window filling)
             a, b = self._ab
             B, below, a, b, ok = _band_shift(B, below, a, b, self._tb, self._wb, self._s,
                                              self._e, r_lo, r_hi)
             self._band, self._below, self._ab = (B if ok else None), below, (a, b)
             self.band_shifts += ok
-            self._band_floor = len(B)
         if self._band is None:
             B, below, a, b = _band_build(self._tb, self._wb, self._s, self._e, r_lo, r_hi)
             self._band, self._below, self._ab = B, below, (a, b)
             self._band_at = (self._s, self._e)
-            self._band_floor = len(B)
             self.band_builds += 1
+        if moved:                   # a trim that ties kept too wide: not again till it doubles
+            self._band_floor = len(B) if not missed and len(B) > 2 * width else 0
         return (float(0.5 * (B[mid[0] - below] + B[mid[1] - below])), float(B[lo_i - below]),
                 float(B[hi_i - below]))
 
@@ -410,6 +412,13 @@ def _level(t, w, t0, slope):  # pragma: no cover - compiled
     return np.median(r)
 
 
+@njit(cache=True, inline='always')
+def _pair_slope(tb, wb, i, k):  # pragma: no cover - compiled
+    """The slope of the points i < k: the one expression every kernel uses, so that a slope
+    computed again to be removed equals, bit for bit, the one stored."""
+    return (wb[k] - wb[i]) / (tb[k] - tb[i])
+
+
 @njit(cache=True)
 def _band_build(tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
     """All pairwise slopes of the points [s, e), sorted, and the band of them that holds the
@@ -420,7 +429,7 @@ def _band_build(tb, wb, s, e, r_lo, r_hi):  # pragma: no cover - compiled
     o = 0
     for i in range(s, e):                       # the pair order of _band_sync
         for k in range(i + 1, e):
-            S[o] = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            S[o] = _pair_slope(tb, wb, i, k)
             o += 1
     S.sort()
     a = S[r_lo] if r_lo > 0 else -np.inf
@@ -488,7 +497,7 @@ def _gather(tb, wb, s, e, ga, a, b, gb, n_lo_max, n_hi_max):  # pragma: no cover
     nl = nh = c_lo = c_hi = 0
     for i in range(s, e):
         for k in range(i + 1, e):
-            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            v = _pair_slope(tb, wb, i, k)
             if v < a:
                 c_lo += 1
                 if v >= ga and nl < n_lo_max:
@@ -518,7 +527,7 @@ def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - comp
     r = q = 0
     for i in range(s0, s):                      # computed exactly as stored: found again
         for k in range(i + 1, e0):
-            v = (wb[k] - wb[i]) / (tb[k] - tb[i])
+            v = _pair_slope(tb, wb, i, k)
             if v < a:
                 below -= 1
             elif v < b or b == np.inf:
@@ -526,7 +535,7 @@ def _band_sync(B, below, a, b, tb, wb, s0, e0, s, e):  # pragma: no cover - comp
                 r += 1
     for j in range(e0, e):
         for i in range(s, j):
-            v = (wb[j] - wb[i]) / (tb[j] - tb[i])
+            v = _pair_slope(tb, wb, i, j)
             if v < a:
                 below += 1
             elif v < b or b == np.inf:
