@@ -47,6 +47,17 @@ class ReplayResult:
     # CPU time [s]: the replay loop's thread ('loop', the basis updates' share in 'basis'),
     # and the bag and recording writer threads ('bag', 'rerun')
     cpu_s: dict = field(default_factory=dict)
+    # every speed or torque message not used, by reason (e.g. 'jump', 'wrong type
+    # std_msgs/msg/String', 'undecodable'): reason -> count
+    rejections: dict = field(default_factory=dict)
+    # times the log time went backwards: (log time ns after the reversal, seconds back); each
+    # starts a new segment (trend and levels re-anchored)
+    time_reversals: list = field(default_factory=list)
+
+    @property
+    def rejected(self) -> int:
+        """How many input messages were not used (the sum of :attr:`rejections`)."""
+        return sum(self.rejections.values())
 
 
 def choose_source(topics: dict, cfg: MonitorSettings, topic: str | None = None) -> SpeedSource:
