@@ -1101,8 +1101,9 @@ def bag_files(path) -> list[Path]:
     return _bag(path)[1]
 
 
-def read_bag(path, topics: set | None = None) -> BagContents:
-    """Read every readable message (all topics, or ``topics``) of a bag, in log-time order.
+def read_bag(path, topics: set | None = None, order: str = 'log_time') -> BagContents:
+    """Read every readable message (all topics, or ``topics``) of a bag, in log-time order
+    (or as recorded).
 
     Every file of a directory is read (see :func:`bag_files`). A whole file is read through
     its chunk index, so a chunk with a damaged length field is still found; an unfinished or
@@ -1116,6 +1117,10 @@ def read_bag(path, topics: set | None = None) -> BagContents:
         A rosbag2 directory or one .mcap file.
     topics : set of str or None
         Only these topics (default: all; ``topics`` counts every topic anyway).
+    order : {'log_time', 'recorded'}
+        ``log_time``: sorted by log time (what ``ros2 bag play`` follows); ``recorded``: in
+        the order they were written (file by file, record by record), the order in which
+        they were received even where the recorder's clock went backwards.
 
     Returns
     -------
@@ -1147,7 +1152,8 @@ def read_bag(path, topics: set | None = None) -> BagContents:
             scan.note(f'metadata.yaml lists {listed} messages in it, {n} read')
     if not readable:
         raise BagError(f'{p}: no readable .mcap file ({"; ".join(out.problems)})')
-    out.messages.sort(key=lambda m: m.log_time_ns)
+    if order == 'log_time':
+        out.messages.sort(key=lambda m: m.log_time_ns)
     out.topics = {k: (v[0], v[1]) for k, v in out.topics.items()}
     return out
 

@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.levels import START, Level, level_name
+from ..monitor.session import went_back
 from ..monitor.zone_data import edge_decimals, stage_name
 from ..units import TWO_PI
 
@@ -326,9 +327,10 @@ class RerunLogger:
         self.rec.log(entity, *archetypes, static=True)
 
     def _due(self, what: str, t_ns: int, period_s: float) -> bool:
-        """At most once per ``period_s`` of log time (earlier log times are not due)."""
+        """At most once per ``period_s`` of log time (slightly earlier log times are not due;
+        after a time reversal the period restarts on the new time line)."""
         last = self._last_ns.get(what)
-        if last is not None and (t_ns - last) * 1e-9 < period_s:
+        if last is not None and (t_ns - last) * 1e-9 < period_s and not went_back(t_ns, last):
             return False
         self._last_ns[what] = t_ns
         return True

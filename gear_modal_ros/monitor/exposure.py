@@ -87,6 +87,7 @@ class ExposureCollector:
         self._inside: set[tuple] = set()
         self._torque: tuple[float, float] | None = None
         self.t_first_s = self.t_last_s = math.nan        # the first and last evaluation
+        self._spans_s = 0.0             # the time lines before the last time reversal [s]
 
     # ---- input
     def on_step(self, step) -> None:
@@ -102,6 +103,9 @@ class ExposureCollector:
             dt = step.t_s - prev.t_s
             if 0.0 < dt <= self.max_gap_s:
                 self._add_interval(prev, dt)
+            elif dt < 0.0:                  # the time went back: a new time line
+                self._spans_s += prev.t_s - self.t_first_s
+                self.t_first_s = step.t_s
         # inside: from the states themselves (a swapped map or a STALE step has no 'left'
         # events); an entry is a zone inside now and not at the step before, whatever the map
         inside = set()
@@ -116,6 +120,14 @@ class ExposureCollector:
         tr = next((st.trend for st in step.states if st.trend is not None), None)
         if tr is not None:
             self._segments[-1].omega.append(tr.omega_rad_s)
+
+    @property
+    def duration_s(self) -> float:
+        """The time the evaluations span [s], each time line after a time reversal added
+        (gaps included; 0 before two evaluations)."""
+        if math.isnan(self.t_first_s):
+            return 0.0
+        return self._spans_s + self.t_last_s - self.t_first_s
 
     def on_torque(self, t_s: float, torque_N_m: float) -> None:
         """A load sample (pinion torque); held until the next one."""

@@ -293,6 +293,7 @@ class ResonancePredictor:
         self._pending_jump: list = []
         self.accepted_jumps = 0
         self.last_trend: Trend | None = None
+        self.segment_start_s: float | None = None   # the last time reversal (new_segment)
         # the state machine's arrays (decision.decide_rows): the zones that can warn, their
         # alarm bands, each mode's level and the start of its lower level (_ensure_table,
         # again after use())
@@ -370,7 +371,7 @@ class ResonancePredictor:
         if why is None:
             self._pending_jump.clear()
             if not self.trend.add(t_s, float(omega_rad_s)):
-                why = 'too old'
+                why = self.trend.refused
         if why is not None:
             self.rejected += 1
             self.rejections[why] = self.rejections.get(why, 0) + 1
@@ -382,6 +383,21 @@ class ResonancePredictor:
             self._last_accepted = (t_s, float(omega_rad_s))
         self.last_valid_t = t_s if self.last_valid_t is None else max(self.last_valid_t, t_s)
         return True
+
+    def new_segment(self, t_s: float):
+        """Time went backwards to ``t_s`` (a looping ``/clock``, a bag whose log time jumps
+        back): start a new segment. The trend, the sample validation and the holds of the
+        levels (``clear_s``) refer to the old time line and start again; the levels carry
+        over, so a warning stays until the new segment's samples clear it."""
+        self.trend.clear()
+        self._last_accepted = None
+        self._pending_jump.clear()
+        self.last_valid_t = None
+        self.last_trend = None
+        self.segment_start_s = t_s
+        if self._table is not None:
+            self._levels[:, 1] = np.nan
+        self._mstate = {m: (lv, math.nan) for m, (lv, _) in self._mstate.items()}
 
     # --- output
     def _monitored(self, lo: float, hi: float) -> bool:
@@ -513,6 +529,9 @@ class ResonancePredictor:
         return rec
 
     def _stale_text(self, t_now_s: float) -> str:
+        if self.last_valid_t is None and self.segment_start_s is not None:
+            return (f'no valid speed since the time went back '
+                    f'({t_now_s - self.segment_start_s:.1f} s)')
         if self.last_valid_t is None:
             return 'no speed sample yet'
         return f'no valid speed for {t_now_s - self.last_valid_t:.1f} s'

@@ -36,12 +36,27 @@ from .prediction import ResonancePredictor
 from .settings import BY_NAME, MonitorSettings
 from .sources import SpeedSource
 
-__all__ = ['TICK_S', 'BACKLOG_EVALUATE_S', 'StateChange', 'ZoneEvent', 'PipelineStep',
+__all__ = ['TICK_S', 'REVERSAL_S', 'went_back', 'RECENT_S', 'BACKLOG_EVALUATE_S', 'StateChange', 'ZoneEvent', 'PipelineStep',
            'MonitorPipeline', 'MonitorBuild', 'SessionSink', 'InlineBuilds', 'BackgroundBuilds',
            'MonitorSession']
 
 #: the live node's timer period: a STALE check while no sample arrives [s]
 TICK_S = 0.25
+#: a sample or timer tick earlier than the newest time seen by more than this is a time
+#: reversal and starts a new segment (a looping ``/clock``, a bag whose log time jumps back);
+#: less is reordering, which the trend window absorbs [s]
+REVERSAL_S = TICK_S
+
+
+def went_back(t_ns: int, newest_ns: int | None) -> bool:
+    """``t_ns`` lies more than :data:`REVERSAL_S` before ``newest_ns``: a time reversal (the
+    one rule of the session, the replay's segments and the outputs' rate limits)."""
+    return newest_ns is not None and t_ns < newest_ns - REVERSAL_S * 1e9
+
+
+#: an input problem (a rejected sample, a loss, a time reversal) keeps the speed input at
+#: WARN for this long after it was last seen [s]
+RECENT_S = 10.0
 #: while live samples queue up (after a stall, a dense re-anchor), the states are evaluated at
 #: most this often in sample time [s]: the backlog drains at the trend's cost (~25 us a sample)
 #: instead of an evaluation's, and a level change still shows within this time
@@ -232,6 +247,13 @@ class MonitorPipeline:
             self.predictor.trend.add(t_s, float(omega_rad_s))
             self.reanchors += 1
         return ok
+
+    def new_segment(self, t_s: float):
+        """Time went back to ``t_s``: the trend, the holds and the basis continuation start
+        again (:meth:`ResonancePredictor.new_segment`); the levels carry over."""
+        self.predictor.new_segment(t_s)
+        self.tracker.reset()
+        self._last_eval_t = self._last_basis_t = None
 
     def evaluate_due(self, t_s: float, backlog: bool = False) -> bool:
         """Evaluate this sample? At most once per ``evaluate_period_s`` of sample time; with
@@ -444,6 +466,9 @@ class MonitorSession:
         self._latest: dict[int, tuple[float, float]] = {}     # source -> (t_s, Omega)
         self.last_sample_s: float | None = None
         self._t0_s: float | None = None          # first feed or tick: dates "no sample yet"
+        self._newest_s: float | None = None      # the newest sample or tick time [s]
+        # (time after the reversal [s], seconds back): each one started a new segment
+        self.time_reversals: list[tuple[float, float]] = []
         self.counts = {'undecodable': 0, 'dropped_overload': 0}
         self.torque = {'last_N_m': None, 'rejected': 0, 'rebuilds': 0, 'last_error': ''}
         self.builds_done = 0
@@ -475,6 +500,7 @@ class MonitorSession:
         lost_in_transport); ``t_s`` dates it (a WARN for 10 s after the last one)."""
         with self._lock:
             self.counts[what] = self.counts.get(what, 0) + n
+            t_s = self._newest_s if t_s is None else t_s
             if t_s is not None:
                 self._count_t[what] = t_s
 
@@ -489,6 +515,7 @@ class MonitorSession:
         self.poll()
         t_s = t_ns * 1e-9
         self._started(t_s)
+        self._check_time(t_s)
         omega = self.sources[source].mesh_frequency_rad_s(value, self.pipe.wheel_teeth)
         self._latest[source] = (t_s, omega)
         if source != 0:
@@ -509,6 +536,37 @@ class MonitorSession:
         if self._t0_s is None:
             self._t0_s = t_s
 
+    def _check_time(self, t_s: float):
+        """A time more than :data:`REVERSAL_S` before the newest one seen is a time reversal:
+        counted, reported, and a new segment (trend, holds and basis start again, the old
+        problems' times move back with the time line so their ages carry on)."""
+        newest = self._newest_s
+        if newest is None or not went_back(t_s * 1e9, newest * 1e9):
+            self._newest_s = t_s if newest is None else max(newest, t_s)
+            return
+        back = newest - t_s
+        self._newest_s = t_s
+        self.time_reversals.append((t_s, back))
+        self.pipe.new_segment(t_s)
+        self._rebase_times(back)
+        self.last_sample_s = None
+        self._latest.clear()
+        self._t0_s = t_s
+        with self._lock:
+            self._count_t['time_reversal'] = t_s
+        self.sink.on_event('warn', f'time went back {back:.3f} s (time reversal '
+                           f'{len(self.time_reversals)}): a new segment, the speed trend and '
+                           'the levels\' holds start again')
+
+    def _rebase_times(self, back_s: float):
+        """Move the dates of past problems back with the time line."""
+        with self._lock:
+            self._count_t = {k: v - back_s for k, v in self._count_t.items()}
+        pred = self.pipe.predictor
+        if pred.last_rejected is not None:
+            t, v, why = pred.last_rejected
+            pred.last_rejected = (t - back_s, v, why)
+
     def stale_due(self, t_ns: int) -> bool:
         """No primary sample for longer than ``stale_s`` (or none yet): a tick evaluates."""
         last = self.last_sample_s
@@ -518,6 +576,7 @@ class MonitorSession:
         """Timer: swap in finished builds; while the input is silent, evaluate (STALE)."""
         self.poll()
         self._started(t_ns * 1e-9)
+        self._check_time(t_ns * 1e-9)
         if self.stale_due(t_ns):
             self._evaluate(t_ns)
 
@@ -648,14 +707,49 @@ class MonitorSession:
         self.builds.shutdown()
 
     # ---- health of the input
+    def not_used(self) -> dict[str, int]:
+        """Every input message not used, by reason: the speed samples the predictor rejected
+        (``jump``, ``too old``, ...), those that never reached it (``undecodable``, ``wrong
+        type <type>``, ``dropped_overload``) and the torques rejected (``torque not finite``).
+        Losses in transport are not here: those messages never arrived."""
+        with self._lock:
+            out = {k: n for k, n in self.counts.items() if n and k != 'lost_in_transport'}
+        for why, n in self.pipe.predictor.rejections.items():
+            out[why] = out.get(why, 0) + n
+        if self.torque['rejected']:
+            out['torque not finite'] = self.torque['rejected']
+        return out
+
     def input_status(self, now_ns: int) -> tuple[int, str, dict]:
-        """(level, message, values) of the speed input: rejected samples, source agreement,
-        overload, the load and the model builds. ``now_ns`` dates the last rejection."""
+        """(level, message, values) of the speed input: samples not used, time reversals,
+        source agreement and silence, foreign publishers, losses, overload, the load and the
+        model builds. Every problem is in the message (the worst first) and in the values:
+        none hides another. ``now_ns`` dates the recent ones (WARN for :data:`RECENT_S`)."""
+        now_s = now_ns * 1e-9
+        values = self._input_values(now_s)
+        problems = [self._agreement(values)]
+        problems += [(Level.WARN, t) for t in self._silent_sources(now_s, values)]
+        problems += self._input_problems(now_s, values)
+        problems = [(int(lv), t) for lv, t in problems if t]
+        shown = [p for p in problems if p[0] > 0] or problems
+        if not shown:
+            return int(Level.OK), 'speed sources agree', values
+        shown.sort(key=lambda p: -p[0])                     # stable: the order above in a tie
+        return shown[0][0], '; '.join(t for _, t in shown), values
+
+    def _input_values(self, now_s: float) -> dict:
         pred = self.pipe.predictor
-        values = dict(self.counts)
+        with self._lock:
+            values = {_key(k): n for k, n in self.counts.items()}
         values['rejected'] = pred.rejected
-        values.update({f'rejected_{k.replace(" ", "_")}': v for k, v in pred.rejections.items()})
+        values.update({f'rejected_{_key(k)}': v for k, v in pred.rejections.items()})
+        values['not_used'] = sum(self.not_used().values())
         values['reanchors_after_gap'] = self.pipe.reanchors
+        values['time_reversals'] = len(self.time_reversals)
+        if self.time_reversals:
+            t, back = self.time_reversals[-1]
+            values.update(last_time_reversal_back_s=back,
+                          last_time_reversal_age_s=now_s - t)
         values['model_rebuilding'] = self.building
         if self.loss_unobservable:
             values['losses_not_observable_on'] = ', '.join(self.loss_unobservable)
@@ -667,33 +761,50 @@ class MonitorSession:
         if pred.last_rejected is not None:
             t, v, why = pred.last_rejected
             values.update(last_rejected_value=v, last_rejected_reason=why,
-                          last_rejected_age_s=now_ns * 1e-9 - t)
-        level, msg = self._agreement(values)
-        silent = self._silent_sources(now_ns * 1e-9, values)
-        if silent:
-            level, msg = Level.WARN, '; '.join(silent)
-        level, msg = self._input_problems(now_ns * 1e-9, level, msg)
-        if self.counts['dropped_overload'] and level == 0:
-            level = Level.WARN
-            msg = (f'overloaded: {self.counts["dropped_overload"]} samples not processed '
-                   '(logged only)')
-        if pred.rejected and level == 0:
-            msg = (f'{pred.rejected} speed samples rejected (last: '
-                   f'{values["last_rejected_value"]}, {values["last_rejected_reason"]})')
-            level = Level.WARN if values['last_rejected_age_s'] < 10.0 else Level.OK
-        return int(level), msg, values
+                          last_rejected_age_s=now_s - t)
+        return values
 
-    def _input_problems(self, now_s: float, level, msg):
-        """Foreign publishers and losses in transport (recent: within 10 s) as a WARN."""
-        texts = list(self.external_problems.values())
-        lost_t = self._count_t.get('lost_in_transport')
-        if lost_t is not None and now_s - lost_t < 10.0:
-            texts.append(f'{self.counts["lost_in_transport"]} input messages lost in transport '
-                         '(gaps in the publisher\'s sequence numbers and the middleware\'s '
-                         'count; not observable on a topic with several publishers)')
-        if texts and level == 0:
-            return Level.WARN, '; '.join(texts)
-        return level, msg
+    def _recent(self, what: str, now_s: float) -> bool:
+        with self._lock:
+            t = self._count_t.get(what)
+        return t is not None and now_s - t < RECENT_S
+
+    def _input_problems(self, now_s: float, values: dict) -> list[tuple[int, str]]:
+        """Time reversals, samples not used, foreign publishers, losses in transport and
+        overload: (level, text) each; WARN while recent (:data:`RECENT_S`), else OK with the
+        count (a foreign publisher and overload while they last)."""
+        out = []
+        if self.time_reversals:
+            n, (_, back) = len(self.time_reversals), self.time_reversals[-1]
+            out.append((Level.WARN if self._recent('time_reversal', now_s) else Level.OK,
+                        f'time went back {back:.1f} s ({n} time reversal'
+                        f'{"s" if n > 1 else ""}; each a new segment)'))
+        out += [(Level.WARN, t) for t in self.external_problems.values()]
+        if self._recent('lost_in_transport', now_s):
+            out.append((Level.WARN, f'{self.counts["lost_in_transport"]} input messages lost '
+                        'in transport (gaps in the publisher\'s sequence numbers and the '
+                        'middleware\'s count; not observable on a topic with several '
+                        'publishers)'))
+        if self.counts['dropped_overload']:
+            out.append((Level.WARN, f'overloaded: {self.counts["dropped_overload"]} samples '
+                        'not processed (logged only)'))
+        out.append(self._not_used_problem(now_s, values))
+        return out
+
+    def _not_used_problem(self, now_s: float, values: dict) -> tuple[int, str]:
+        """The samples not used, by reason: WARN while the last one is recent."""
+        reasons = {k: n for k, n in self.not_used().items() if k != 'dropped_overload'}
+        if not reasons:
+            return Level.OK, ''
+        text = (f'{sum(reasons.values())} input messages not used ('
+                + ', '.join(f'{k} {n}' for k, n in sorted(reasons.items(),
+                                                           key=lambda kv: (-kv[1], kv[0]))))
+        recent = any(self._recent(k, now_s) for k in reasons)
+        if 'last_rejected_reason' in values:
+            text += (f'; last rejected: {values["last_rejected_value"]}, '
+                     f'{values["last_rejected_reason"]}')
+            recent = recent or values['last_rejected_age_s'] < RECENT_S
+        return (Level.WARN if recent else Level.OK), text + ')'
 
     def _load_values(self) -> dict:
         out = {'model_torque_N_m': self.model.pinion_torque_N_m,
@@ -727,7 +838,7 @@ class MonitorSession:
         """Compare the secondary sources with the primary (samples within 1 s of it)."""
         p = self._latest.get(0)
         if len(self.sources) < 2 or p is None:
-            return Level.OK, 'speed sources agree'
+            return Level.OK, ''
         worst = 0.0
         for i in range(1, len(self.sources)):
             s = self._latest.get(i)
@@ -741,7 +852,13 @@ class MonitorSession:
         if worst > tol:
             return Level.WARN, (f'speed sources disagree by {100 * worst:.1f} % (> '
                                 f'{100 * tol:.1f} %); using the primary {self.sources[0].topic}')
-        return Level.OK, 'speed sources agree'
+        return Level.OK, ''
+
+
+def _key(reason: str) -> str:
+    """A reason as a diagnostics key: ``wrong type std_msgs/msg/String`` ->
+    ``wrong_type_std_msgs_msg_String``."""
+    return ''.join(c if c.isalnum() else '_' for c in reason).strip('_')
 
 
 def _needs_rebuild(name: str) -> bool:

@@ -122,6 +122,7 @@ class SpeedTrend:
         #                               twice its size is too wide then (0: none)
         self._pairs = 'all'
         self.pairs = pairs            # checked there
+        self.refused = ''             # why the last refused sample was not used
 
     def __len__(self):
         return self._e - self._s
@@ -145,20 +146,25 @@ class SpeedTrend:
         self._band = None
 
     def add(self, t_s: float, omega_rad_s: float) -> bool:
-        """Insert a sample (any time order). Returns False if it was not used."""
+        """Insert a sample (any time order). Returns False if it was not used; ``refused``
+        then says why (``not finite``, ``too old``, ``duplicate time, other value``).
+
+        A second sample at a time already in the window is not used: with the same value it
+        adds nothing, with another value one of the two is false and the first one stays
+        (a copy published later at a recorded time cannot overwrite what was measured)."""
         t, w = float(t_s), float(omega_rad_s)
         if not (math.isfinite(t) and math.isfinite(w)):
-            return False
+            return self._refuse('not finite')
         s, e = self._s, self._e
         last = self._tb[e - 1] if e > s else -math.inf
         if t < last - self.window_s:
-            return False                                  # too old to matter
+            return self._refuse('too old')                # too old to matter
         if t <= last:
-            self._lag, self._band = 0, None               # rare: rebuild the pairs
             i = s + int(np.searchsorted(self._tb[s:e], t))
-            if i < e and self._tb[i] == t:                # duplicate time: newest value wins
-                self._wb[i] = w
-                return True
+            if i < e and self._tb[i] == t:
+                return self._refuse('duplicate time' if self._wb[i] == w
+                                    else 'duplicate time, other value')
+            self._lag, self._band = 0, None               # rare: rebuild the pairs
             self._put(np.insert(self._tb[s:e], i - s, t), np.insert(self._wb[s:e], i - s, w))
         else:
             if e == len(self._tb):
@@ -170,6 +176,10 @@ class SpeedTrend:
             self._e += 1
         self._drop_old()
         return True
+
+    def _refuse(self, why: str) -> bool:
+        self.refused = why
+        return False
 
     def _put(self, t: np.ndarray, w: np.ndarray):
         """The window's points, at the front of the buffers."""

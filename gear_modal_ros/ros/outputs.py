@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 from ..io.bag import BagWriter
 from ..io.sink_thread import SinkThread
 from ..monitor.levels import START, Level, level_name
-from ..monitor.session import MonitorBuild, PipelineStep
+from ..monitor.session import MonitorBuild, PipelineStep, went_back
 from ..monitor.settings import MonitorSettings
 from ..units import rpm_per_mesh_rad_s
 from . import messages as rm
@@ -150,9 +150,11 @@ class MonitorOutputs:
     def on_step(self, t_ns: int, step: PipelineStep) -> None:
         """Diagnostics (when due), warnings (when not OK), level changes and zone events to
         the logs."""
-        self._t_ns = max(self._t_ns, t_ns)
-        # a level change or a zone entered/left goes out at once, the rest every period
-        due = (self._last_diag_ns is None or step.changes or step.events
+        back = went_back(t_ns, self._t_ns or None)
+        self._t_ns = t_ns if back else max(self._t_ns, t_ns)
+        # a level change or a zone entered/left goes out at once, the rest every period (and
+        # at once after a time reversal: the period restarts on the new time line)
+        due = (self._last_diag_ns is None or step.changes or step.events or back
                or t_ns - self._last_diag_ns >= self.period_ns)
         if due and (self.bag is not None or self.publish is not None):   # anyone to get it
             self._last_diag_ns = t_ns

@@ -2,9 +2,13 @@
 
 The speed topic is found by name (the configured sources, or ``--topic``) or by type
 (std_msgs/Float64, Float32, sensor_msgs/JointState); several candidates are an error listing
-them. Messages are processed in log-time order, as fast as possible, with the live node's
-evaluation rules (every sample, plus a STALE check when the input pauses), so the same bag gives
-the same warnings as the live node. Outputs go to an MCAP bag and an .rrd like the node's.
+them. Messages are processed in log-time order, segment by segment (:func:`_in_segments`), as
+fast as possible, with the live node's evaluation rules (every sample, plus a STALE check when
+the input pauses), so the same bag gives the same warnings as the live node. Where the log time
+goes backwards (a recorder's clock stepped back, a looping ``/clock``) the session starts a new
+segment, as the live node does. Each message is decoded by its own channel's type: a speed topic that also
+carries another type never has those messages read as speeds (each is counted as ``wrong type
+<type>``). Outputs go to an MCAP bag and an .rrd like the node's.
 """
 from __future__ import annotations
 
@@ -17,13 +21,13 @@ from pathlib import Path
 
 from rclpy.serialization import deserialize_message
 
-from ..errors import ReplayError
+from ..errors import GearModalError, ReplayError
 from ..io.bag import read_bag
 from ..io.builds import build_monitor
 from ..io.progress import bar
-from ..monitor.session import TICK_S, InlineBuilds, MonitorBuild, MonitorSession
+from ..monitor.session import TICK_S, InlineBuilds, MonitorBuild, MonitorSession, went_back
 from ..monitor.settings import MonitorSettings
-from ..monitor.sources import SPEED_TYPES, SpeedSource
+from ..monitor.sources import SPEED_TYPES, TORQUE_TYPES, SpeedSource
 from .messages import decode_speed, message_class
 from .outputs import MonitorOutputs, input_statuses, open_outputs
 
@@ -155,14 +159,16 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
     ReplayError
         No usable speed topic, or a topic type that does not match the configuration.
     """
-    contents = read_bag(bag_path)
-    src = choose_source(contents.topics, cfg, topic)
+    contents = read_bag(bag_path, order='recorded')
+    types = _types(contents)
+    src = choose_source(_topic_types(contents, types, cfg), cfg, topic)
     res = ReplayResult(src, problems=list(contents.problems))
     settings = cfg.replace(output_dir=str(out_dir))
     if first is None:
         first = build_monitor(settings, progress=progress)
     torque_topic = _torque_topic(contents, settings, first.model)
-    msgs = [m for m in contents.messages if m.topic in (src.topic, torque_topic)]
+    msgs = _in_segments([m for m in contents.messages if m.topic in (src.topic, torque_topic)])
+    res.problems += _mixed_types(types, (src.topic, torque_topic))
     # a new folder per replay: the bag's name and the time (a replay never overwrites another)
     name = ('replay_' + Path(bag_path).name.replace('.mcap', '') + '_'
             + datetime.now().strftime('%Y%m%d_%H%M%S_%f'))
@@ -183,9 +189,75 @@ def replay(bag_path, cfg: MonitorSettings, out_dir, topic: str | None = None,
         if session is not None:
             res.cpu_s['basis'] = session.pipe.basis_cpu_s
             session.close()
+        _account(session, res)
     res.problems += out.log_errors + ([status[1]] if status else [])
     res.unfinished = list(out.unfinished)
     return res
+
+
+def _account(session: MonitorSession, res: ReplayResult):
+    """The session's unused messages and time reversals into the result and its notes."""
+    res.rejections = session.not_used()
+    res.time_reversals = [(round(t * 1e9), back) for t, back in session.time_reversals]
+    if res.time_reversals:
+        res.problems.append(
+            f'the log time went back {len(res.time_reversals)} time(s) ('
+            + ', '.join(f'{back:.3f} s at t = {(t - res.start_ns) * 1e-9:.2f} s'
+                        for t, back in res.time_reversals[:5])
+            + (', ...' if len(res.time_reversals) > 5 else '')
+            + '): each starts a new segment (trend, holds and basis start again)')
+    if res.rejections:
+        res.problems.append(f'{res.rejected} input messages not used: ' + ', '.join(
+            f'{why} {n}' for why, n in sorted(res.rejections.items(),
+                                              key=lambda kv: (-kv[1], kv[0]))))
+
+
+def _in_segments(msgs: list) -> list:
+    """The messages in log-time order within each segment, the segments in recorded order.
+
+    A topic's segment grows by one wherever its recorded messages go back in log time
+    (:func:`~..monitor.session.went_back`: a clock stepped back). A bag whose clock
+    never went back is in plain log-time order (whatever order a writer put the topics in);
+    one whose clock did is replayed as it was received, each segment after the other."""
+    seg, newest = {}, {}
+    keys = []
+    for i, m in enumerate(msgs):
+        top = newest.get(m.topic)
+        if went_back(m.log_time_ns, top):
+            seg[m.topic] = seg.get(m.topic, 0) + 1
+            top = None
+        newest[m.topic] = m.log_time_ns if top is None else max(top, m.log_time_ns)
+        keys.append((seg.get(m.topic, 0), m.log_time_ns, i))
+    return [msgs[k[2]] for k in sorted(keys)]
+
+
+def _types(contents) -> dict[str, dict[str, int]]:
+    """topic -> {message type: count} over the messages read (a topic may hold several)."""
+    out: dict[str, dict[str, int]] = {}
+    for m in contents.messages:
+        per = out.setdefault(m.topic, {})
+        per[m.type] = per.get(m.type, 0) + 1
+    return out
+
+
+def _topic_types(contents, types: dict, cfg: MonitorSettings) -> dict:
+    """``contents.topics`` (topic -> (type, count)) with, for a topic holding several types,
+    the configured type if it is one of them."""
+    want = {s.topic: s.msg_type for s in cfg.sources()}
+    want.setdefault(cfg.inputs.torque_topic, cfg.inputs.torque_type)
+    out = dict(contents.topics)
+    for t, per in types.items():
+        if len(per) > 1 and want.get(t) in per:
+            out[t] = (want[t], out[t][1])
+    return out
+
+
+def _mixed_types(types: dict, topics) -> list[str]:
+    """A note per replayed topic that holds messages of several types."""
+    return [f'{t} holds messages of several types: '
+            + ', '.join(f'{ty or "(no schema)"} ({n})' for ty, n in sorted(types[t].items()))
+            + '; each is decoded by its own type (a type that is not a speed is not used)'
+            for t in topics if t in types and len(types[t]) > 1]
 
 
 #: a stop asked for (SIGTERM, Ctrl-C) while a replay loop runs: the loop ends at the next
@@ -218,11 +290,10 @@ def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
 
 def _loop(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
           torque_topic, res: ReplayResult, progress: bool):
-    """Every message in log-time order, with the live node's timer."""
-    cls = message_class(src.msg_type)
-    tcls = message_class(session.settings.inputs.torque_type) if torque_topic else None
+    """Every message in recorded order, with the live node's timer."""
+    speed_as = _Decoders(src)
     speed = [m for m in msgs if m.topic == src.topic]
-    res.start_ns = speed[0].log_time_ns if speed else 0
+    res.start_ns = min((m.log_time_ns for m in speed), default=0)
     # a node started before its input reports STALE until the first sample
     if speed:
         session.tick(speed[0].log_time_ns - 1)
@@ -232,30 +303,65 @@ def _loop(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
         if _STOP.is_set():
             raise KeyboardInterrupt
         out.clock_ns = m.log_time_ns
+        out.log_input(m.topic, m.type, m.data, m.log_time_ns)
         if m.topic == torque_topic:
-            out.log_input(m.topic, m.type, m.data, m.log_time_ns)
-            value = _decode(m, tcls, lambda msg: float(msg.data))
-            if value is None:
-                res.skipped += 1
-            else:
-                session.feed_torque(m.log_time_ns, value)
-                if out.observer is not None:
-                    out.observer.on_torque(m.log_time_ns * 1e-9,
-                                           value * session.settings.inputs.torque_ratio)
+            _feed_torque(session, out, m)
             continue
         if last_ns is not None and last_ns + stale_after_ns < m.log_time_ns:
             session.tick(last_ns + stale_after_ns)      # the live node's timer in a pause
-        out.log_input(m.topic, m.type, m.data, m.log_time_ns)
-        value = decode_speed(src, m.data, cls)
-        if value is None:
+        value, why = speed_as.value(m)
+        if why:
             res.skipped += 1
-            session.count('undecodable')
+            session.count(why, t_s=m.log_time_ns * 1e-9)
             continue
         session.feed_sample(m.log_time_ns, value)
         res.samples += 1
         last_ns = m.log_time_ns
     if last_ns is not None:
         session.tick(last_ns + stale_after_ns)
+
+
+class _Decoders:
+    """A speed topic's messages, each decoded by its own type (a channel of another speed
+    type reads as that type; one of a type that is no speed is never a speed)."""
+
+    def __init__(self, src: SpeedSource):
+        self.src, self._by_type = src, {}
+
+    def value(self, m) -> tuple[float | None, str]:
+        """(speed, '') or (None, why it is not used)."""
+        got = self._by_type.get(m.type)
+        if got is None:
+            got = self._by_type[m.type] = self._decoder(m.type)
+        if isinstance(got, str):
+            return None, got
+        value = decode_speed(got[0], m.data, got[1])
+        return (None, 'undecodable') if value is None else (value, '')
+
+    def _decoder(self, type_name: str):
+        if type_name not in SPEED_TYPES:
+            return f'wrong type {type_name or "(no schema)"}'
+        try:
+            s = self.src
+            return SpeedSource(s.topic, type_name, s.unit, s.ratio, s.joint_name), \
+                message_class(type_name)
+        except GearModalError:          # a JointState channel without a joint name to read
+            return f'wrong type {type_name} (no joint name)'
+
+
+def _feed_torque(session: MonitorSession, out: _ReplayOutputs, m):
+    """A recorded torque, decoded by its own type (Float64 or Float32), to the session."""
+    t_s = m.log_time_ns * 1e-9
+    if m.type not in TORQUE_TYPES:
+        session.count(f'torque wrong type {m.type or "(no schema)"}', t_s=t_s)
+        return
+    value = _decode(m, message_class(m.type), lambda msg: float(msg.data))
+    if value is None:
+        session.count('torque undecodable', t_s=t_s)
+        return
+    session.feed_torque(m.log_time_ns, value)
+    if out.observer is not None:
+        out.observer.on_torque(t_s, value * session.settings.inputs.torque_ratio)
 
 
 def _decode(m, cls, value_of):

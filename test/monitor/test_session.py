@@ -234,3 +234,63 @@ def test_a_threshold_change_during_a_failing_build_keeps_the_map_settings(paper_
     assert s.settings.prediction.horizon_s == 9.0
     running, why = sink.rejected[-1]
     assert running.zones.zone_step_rad_s == SETTINGS.zones.zone_step_rad_s and why
+
+
+def _two_sources(paper_model):
+    settings = SETTINGS.replace(speed_topics=['/a', '/gen/joint_states'],
+                                speed_units=['rad/s', 'rad/s'],
+                                speed_ratios=[1.0 / 95.0, 1.0 / 95.0],
+                                speed_types=['std_msgs/msg/Float64'] * 2,
+                                speed_joint_names=['', ''])
+    sink = Sink()
+    return MonitorSession(MonitorBuild(paper_model, synthetic_map(), settings),
+                          Builder(paper_model), sink), sink
+
+
+def test_one_input_problem_never_hides_another(paper_model):
+    """A silent secondary source, a foreign publisher on the primary, overload, samples not
+    used: all in the message, the worst first, and each in the values."""
+    s, _ = _two_sources(paper_model)
+    feed(s, 0.0, 40)
+    s.external_problems['/a'] = '/a: /x/spoof publishes std_msgs/msg/String (not received)'
+    s.count('wrong type std_msgs/msg/String', 3, t_s=1.9)
+    s.count('dropped_overload', 2)
+    level, msg, values = s.input_status(int(2.0e9))
+    assert level == Level.WARN
+    for part in ('/gen/joint_states: no sample yet (2.0 s)', '/x/spoof publishes',
+                 'overloaded: 2 samples', '3 input messages not used (wrong type '
+                 'std_msgs/msg/String 3)'):
+        assert part in msg, msg
+    assert values['wrong_type_std_msgs_msg_String'] == 3 and values['not_used'] == 5
+
+
+def test_time_going_back_on_samples_is_a_new_segment(paper_model):
+    s, sink = session(paper_model)
+    feed(s, 100.0, 40, omega_rad_s=600.0)                 # 100..102 s
+    assert sink.steps[-1].overall.level == Level.OK
+    feed(s, 70.0, 40, omega_rad_s=610.0)                  # the clock loops back 32 s
+    assert [round(b, 2) for _, b in s.time_reversals] == [31.95]
+    assert s.pipe.predictor.rejected == 0                 # no sample of the new line refused
+    est = s.pipe.predictor.trend.estimate()
+    assert est.omega_rad_s == pytest.approx(610.0) and est.samples == 40
+    assert sink.steps[-1].t_s == pytest.approx(71.95)     # evaluated on the new time line
+    assert any(sev == 'warn' and 'time went back 31.950 s' in t for sev, t in sink.events)
+    level, msg, values = s.input_status(int(72e9))
+    assert level == Level.WARN and 'time went back 32.0 s (1 time reversal' in msg
+    assert values['time_reversals'] == 1
+    assert s.input_status(int(90e9))[0] == Level.OK       # RECENT_S later: counted, OK
+    assert s.input_status(int(90e9))[2]['time_reversals'] == 1
+
+
+def test_a_clock_going_back_without_samples_is_stale_with_its_reason(paper_model):
+    """A looping /clock while the speed publisher is silent: STALE from the reversal on,
+    saying why, never frozen at the last speed."""
+    s, sink = session(paper_model)
+    feed(s, 100.0, 40)
+    s.tick(int(102.5e9))
+    assert sink.steps[-1].overall.level == Level.OK
+    s.tick(int(60.0e9))                                   # /clock went back 42.5 s
+    rec = sink.steps[-1].overall
+    assert rec.level == Level.STALE and 'since the time went back' in rec.message
+    s.tick(int(61.5e9))
+    assert sink.steps[-1].overall.level == Level.STALE and len(s.time_reversals) == 1
