@@ -15,6 +15,11 @@ double precision cannot resolve (:mod:`.checks`); YAML beyond the size, depth an
 of :func:`~.yaml_limits.load_yaml`. Numbers may be written ``1e-1`` as in YAML 1.2 / JSON, in
 scalars and lists alike (:mod:`.fields`). Messages never quote a file that is not a model.
 
+Files a model names (stiffness tables) are found relative to the model file's directory; with
+``allowed_dirs`` (:func:`load_model`, the node's ``model_dirs``) the model file and every file
+it names must resolve, after symlinks and ``..``, inside one of those directories, or the load
+is refused before the file is opened (the rule: :mod:`.files`).
+
 The model dataclasses live in :mod:`.gear_model`; :class:`GearModel`, :class:`Mesh`,
 :class:`Gear`, :class:`Shaft` and :class:`ModelError` are re-exported here for the callers that
 import them with the loader.
@@ -37,6 +42,7 @@ from .fields import FieldMap as _Map
 from .fields import as_float as _as_float
 from .fields import check_finite_tree, show
 from .fields import fail as _fail
+from .files import ModelFiles, allowed_directories, confine, path_text
 from .gear_model import Gear, GearModel, Mesh, Shaft, model_hash
 from .planetary import expand_planetary
 from .rigid import RigidLink, merge_rigid
@@ -55,13 +61,19 @@ MAX_MESH_FREQUENCY_RAD_S = 1e6
 """Largest mesh frequency of a range: the zone map's limit (``ZoneSettings.zone_max_rad_s``)."""
 
 
-def load_model(path) -> GearModel:
+def load_model(path, allowed_dirs=None) -> GearModel:
     """Read and validate a model YAML file.
 
     Parameters
     ----------
     path : str or os.PathLike
         The model file; stiffness tables it names are found relative to its directory.
+    allowed_dirs : iterable of str or os.PathLike, or None, default None
+        Confine the model to these directories: the model file and every file it names
+        (stiffness tables, also of a ``planetary`` section) must resolve, with symlinks and
+        ``..`` resolved, inside one of them; the model file's own directory is not allowed
+        by itself (see :mod:`.files`). A file outside is refused before it is opened. None:
+        not confined.
 
     Returns
     -------
@@ -71,18 +83,23 @@ def load_model(path) -> GearModel:
     Raises
     ------
     ModelError
-        The file is missing, not a model (never quoted), beyond the YAML limits, or a field
-        is wrong (named with the reason).
+        The file is missing, not a model (never quoted), beyond the YAML limits, a field
+        is wrong (named with the reason), or the model file or a file it names resolves
+        outside ``allowed_dirs`` (naming ``file: key.path`` and the resolved path).
+    TypeError, ValueError
+        ``allowed_dirs`` is not a list of non-empty paths (empty: give None instead).
     """
     p = Path(path)
+    allowed = allowed_directories(allowed_dirs)
+    read = confine(p, allowed, _path_text(p), 'model file')
     if not p.is_file():
         raise ModelError(f'{_path_text(p)}: model file not found')
-    data = load_yaml(p, _path_text(p.name), error=ModelError)
-    return model_from_dict(data, source=p.name, base_dir=p.parent)
+    data = load_yaml(read, _path_text(p.name), error=ModelError)
+    return model_from_dict(data, source=p.name, base_dir=p.parent, allowed_dirs=allowed)
 
 
-def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None = None
-                    ) -> GearModel:
+def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None = None,
+                    allowed_dirs=None) -> GearModel:
     """Validate a model mapping (as read from YAML) and build the :class:`GearModel`.
 
     Parameters
@@ -95,6 +112,9 @@ def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None 
         Name of the input, the prefix of every error message and the model's ``source``.
     base_dir : str or os.PathLike or None, default None
         Directory that stiffness table files are relative to (None: the working directory).
+    allowed_dirs : iterable of str or os.PathLike, or None, default None
+        Every file the mapping names must resolve inside one of these directories (as in
+        :func:`load_model`; ``base_dir`` is not allowed by itself). None: not confined.
 
     Returns
     -------
@@ -104,9 +124,13 @@ def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None 
     Raises
     ------
     ModelError
-        A field is wrong, a number is not finite or overflows, or double precision cannot
-        resolve the model; the message names the key and says why.
+        A field is wrong, a number is not finite or overflows, double precision cannot
+        resolve the model, or a file it names lies outside ``allowed_dirs``; the message
+        names the key and says why.
+    TypeError, ValueError
+        ``allowed_dirs`` is not a list of non-empty paths.
     """
+    files = ModelFiles(base_dir, allowed_dirs)
     src = _path_text(source)
     check_finite_tree(data, src)
     top = _Map(data, '', src)
@@ -115,25 +139,24 @@ def model_from_dict(data: dict, source: str = '<memory>', base_dir: Path | None 
     if not (top.has('dofs') or top.has('meshes')):
         _fail(src, 'not a model file (it has neither dofs: nor meshes:)')
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-        model = _build(top, Path(base_dir or '.'))
+        model = _build(top, files)
     model.source = str(source)
     return model
 
 
 def _path_text(p) -> str:
     """A path or source name for messages: one line, at most 120 characters."""
-    text = ' '.join(str(p).split())
-    return text if len(text) <= 120 else '...' + text[-117:]
+    return path_text(p)
 
 
-def _build(top: _Map, base_dir: Path) -> GearModel:
+def _build(top: _Map, files: ModelFiles) -> GearModel:
     """The model of a validated top-level mapping (rigid shafts merged, numerics checked)."""
     src = top.src
     name = top.string('name', default='unnamed model')
     names, inertia = _read_dofs(top)
     check_inertias(names, inertia, src)
     shafts, shaft_where, links = _read_shafts(top, names)
-    meshes = _read_meshes(top, names, base_dir)
+    meshes = _read_meshes(top, names, files)
     dkind, dparams, cmat = _read_damping(top, len(names))
     load = _read_load(top, names)
     nominal = top.number('nominal_mesh_frequency_rad_s', default=None, positive=True,
@@ -296,7 +319,7 @@ def _read_gear_blank(r: _Map, e_gpa: float, nu: float) -> GearData:
     return gear
 
 
-def _read_stiffness(m: _Map, face_width_m, base_dir: Path, gear=None):
+def _read_stiffness(m: _Map, face_width_m, files: ModelFiles, gear=None):
     """(MeshStiffness, GearStiffnessReport or None) of a mesh's ``stiffness`` section."""
     kind = m.string('kind', choices=STIFFNESS_KINDS)
     report = None
@@ -304,11 +327,11 @@ def _read_stiffness(m: _Map, face_width_m, base_dir: Path, gear=None):
         report = _read_gear_stiffness(m, gear)
         s = report.stiffness
     elif kind == 'load_tables':
-        s = _read_load_tables(m, face_width_m, base_dir, gear)
+        s = _read_load_tables(m, face_width_m, files, gear)
     elif kind == 'rectangular':
         s = _read_rectangular(m, face_width_m, gear)
     elif kind == 'table':
-        s = read_table(base_dir / m.string('file'), m.loc('file'), face_width_m)
+        s = read_table(files.path(m, 'file'), m.loc('file'), face_width_m)
     else:
         s = _read_fourier(m, face_width_m)
     m.done()
@@ -394,7 +417,7 @@ def _read_table_torques(m: _Map, design_torque_N_m: float) -> list:
     return torques
 
 
-def _read_load_tables(m: _Map, face_width_m, base_dir: Path, gear=None):
+def _read_load_tables(m: _Map, face_width_m, files: ModelFiles, gear=None):
     """``kind: load_tables``: one stiffness table file per torque, each torque once."""
     tables = m.items('tables')
     if len(tables) < 1:
@@ -405,7 +428,7 @@ def _read_load_tables(m: _Map, face_width_m, base_dir: Path, gear=None):
     for i, t in enumerate(tables):
         tm = _Map(t, f'{m.where}.tables[{i}]', m.src)
         torque = tm.number('torque_N_m', nonneg=True)
-        rows.append((torque, read_table(base_dir / tm.string('file'), tm.loc('file'),
+        rows.append((torque, read_table(files.path(tm, 'file'), tm.loc('file'),
                                          face_width_m)))
         tm.done()
     rows.sort(key=lambda r: r[0])
@@ -490,12 +513,12 @@ def _read_shafts(top: _Map, names: list) -> tuple:
     return shafts, where, links
 
 
-def _read_meshes(top: _Map, names: list, base_dir: Path) -> list:
+def _read_meshes(top: _Map, names: list, files: ModelFiles) -> list:
     """The ``meshes`` list (at least one mesh)."""
     mesh_list = top.items('meshes')
     if not mesh_list:
         _fail(top.loc('meshes'), 'missing mesh: at least one gear mesh is needed')
-    return [_read_mesh(_mesh_map(md, i, top.src), i, names, base_dir)
+    return [_read_mesh(_mesh_map(md, i, top.src), i, names, files)
             for i, md in enumerate(mesh_list)]
 
 
@@ -507,11 +530,11 @@ def _mesh_map(md, i: int, src: str) -> _Map:
     return _Map(md, f'meshes[{i}]', src)
 
 
-def _read_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
+def _read_mesh(mm: _Map, i: int, names: list, files: ModelFiles) -> Mesh:
     """One mesh: optional gear data, wheel and pinion (or a coupling vector), face width,
     stiffness, name, phase."""
     if mm.has('coupling'):
-        return _read_coupling_mesh(mm, i, names, base_dir)
+        return _read_coupling_mesh(mm, i, names, files)
     gd = mm.sub('gear_data', default=None)
     gear = None if gd is None else _read_gear_data(gd)
     gears = []
@@ -522,7 +545,7 @@ def _read_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
     if gears[0].dof == gears[1].dof:
         _fail(mm.loc('pinion.dof'), 'wheel and pinion must sit on different DOFs')
     fw_m = _read_face_width_m(mm, gear)
-    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, gear)
+    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, files, gear)
     mesh = Mesh(mm.string('name', default=f'mesh {i + 1}'), gears[0], gears[1], stiff,
                 mm.number('phase_rad', default=0.0), report, fw_m,
                 stage=mm.string('stage', default=''))
@@ -530,7 +553,7 @@ def _read_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
     return mesh
 
 
-def _read_coupling_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
+def _read_coupling_mesh(mm: _Map, i: int, names: list, files: ModelFiles) -> Mesh:
     """A mesh given by its coupling vector ``coupling: {dof: g_i}`` (delta = sum g_i q_i, g_i
     in m/rad for a rotation, 1 for a spring on the coordinate itself) and ``teeth`` (Omega per
     unit speed of the measured shaft, default 1)."""
@@ -553,7 +576,7 @@ def _read_coupling_mesh(mm: _Map, i: int, names: list, base_dir: Path) -> Mesh:
     if gear is not None:
         _check_coupling_radii(mm, gear, [g for _, g in coupling])
     fw_m = _read_face_width_m(mm, gear)
-    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, base_dir, gear)
+    stiff, report = _read_stiffness(mm.sub('stiffness'), fw_m, files, gear)
     speed_dof = (_dof_index(mm, 'speed_dof', names) if mm.has('speed_dof') else None)
     mesh = Mesh(mm.string('name', default=f'mesh {i + 1}'), None, None, stiff,
                 mm.number('phase_rad', default=0.0), report, fw_m, coupling=tuple(coupling),

@@ -19,6 +19,7 @@ import numpy as np
 from ..gears.stiffness import N_PER_MM_UM, TabulatedStiffness
 from ..units import TWO_PI
 from .fields import as_float, fail, show
+from .files import read_regular
 
 __all__ = ['read_table', 'MAX_TABLE_BYTES', 'MAX_TABLE_ROWS']
 
@@ -35,7 +36,8 @@ def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
     Parameters
     ----------
     path : pathlib.Path
-        The CSV file.
+        The CSV file, already confined by the caller (:class:`~.files.ModelFiles`); a
+        FIFO, device or directory is refused without blocking (:func:`~.files.read_regular`).
     where : str
         ``file: key.path`` of the key that names the table, the prefix of every message.
     face_width_m : float or None, m
@@ -74,13 +76,12 @@ def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
 
 def _read_rows(path: Path, where: str, name: str) -> list:
     """[(line number, cells)] of the non-blank, non-comment rows of the file."""
-    if not path.is_file():
-        fail(where, f'stiffness table {show(str(path))} not found (or not a regular file)')
     try:
-        with path.open('rb') as fh:
-            raw = fh.read(MAX_TABLE_BYTES + 1)
+        raw = read_regular(path, MAX_TABLE_BYTES)
     except OSError as exc:
         fail(where, f'cannot read stiffness table {name}: {exc.strerror or type(exc).__name__}')
+    if raw is None:
+        fail(where, f'stiffness table {show(str(path))} not found (or not a regular file)')
     if len(raw) > MAX_TABLE_BYTES:
         fail(where, f'stiffness table {name}: larger than {MAX_TABLE_BYTES} bytes')
     try:

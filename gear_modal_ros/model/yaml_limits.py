@@ -21,8 +21,10 @@ and ``'2.5e8'`` (they need a dot and a signed exponent). Everything else resolve
 
 Every problem raises ``error`` (default :class:`~gear_modal_ros.errors.ModelError`) with a
 one-line message ``what: reason`` of bounded length that gives line and column but never the
-text of the input. The module depends only on PyYAML and :mod:`gear_modal_ros.errors`, so other
-layers (the settings files of :mod:`gear_modal_ros.io`) can reuse it with their own error class.
+text of the input; a FIFO or device is refused without blocking (:func:`~.files.read_regular`).
+The module depends only on PyYAML, :mod:`gear_modal_ros.errors` and the standard-library
+:mod:`.files`, so other layers (the settings files of :mod:`gear_modal_ros.io`) can reuse it
+with their own error class.
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ from yaml.events import AliasEvent, MappingStartEvent, SequenceStartEvent
 from yaml.resolver import Resolver
 
 from ..errors import GearModalError, ModelError
+from .files import read_regular
 
 __all__ = ['load_yaml', 'LimitedSafeLoader', 'MAX_BYTES', 'MAX_DEPTH', 'MAX_ALIASES',
            'MAX_NODES', 'MAX_REASON_CHARS', 'FLOAT_PATTERN', 'value_kind']
@@ -246,13 +249,12 @@ def _read_source(source, what, error, max_bytes: int) -> tuple:
     elif isinstance(source, os.PathLike):
         p = Path(source)
         what = what or p.name
-        if not p.is_file():
-            raise error(f'{what}: file not found (or not a regular file)')
         try:
-            with p.open('rb') as fh:
-                raw = fh.read(max_bytes + 1)
+            raw = read_regular(p, max_bytes)
         except OSError as exc:
             raise error(f'{what}: cannot read: {exc.strerror or type(exc).__name__}') from None
+        if raw is None:
+            raise error(f'{what}: file not found (or not a regular file)')
     else:
         raise TypeError(f'source must be a path object, str or bytes, not '
                         f'{type(source).__name__}')
