@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -86,8 +87,10 @@ def zone_map_for(model, settings: ZoneSettings, cache_dir=None, progress=False,
     cache_dir : path or None
         None: :func:`default_cache_dir`.
     progress : bool or callable
-        True: a progress bar while a map is built; a callable ``progress(iterable, desc)``
-        wraps the sweep (progress reports).
+        True: a progress bar while a map is built and, for a drivetrain whose stages are
+        built side by side, a ``zone map: <stage> done`` line per stage, both on stderr
+        (stdout stays the caller's: ``gear-modal zones --json``); a callable
+        ``progress(iterable, desc)`` wraps the sweep (progress reports).
     use_cache : bool
         False: always build, never write.
 
@@ -184,7 +187,7 @@ def _build_stages(jobs: dict, progress) -> dict:
         for f in cf.as_completed(futs):
             out[futs[f]] = f.result()
             if progress is True:
-                print(f'zone map: {stage_text(futs[f])} done', flush=True)
+                print(f'zone map: {stage_text(futs[f])} done', file=sys.stderr, flush=True)
     return out
 
 

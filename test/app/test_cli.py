@@ -125,3 +125,56 @@ def test_zones_bad_settings_file(tmp_path):
     r = run('zones', '--settings', str(p), '--no-progress', '--cache-dir', str(tmp_path))
     assert r.returncode == 2 and 'zones.harmonix: unknown key' in r.stderr
     assert 'Traceback' not in r.stderr
+
+
+SMALL_DRIVETRAIN = '''\
+name: small two-stage drivetrain
+dofs:
+  - {name: rotor, inertia_kg_m2: 10.0}
+  - {name: w1, inertia_kg_m2: 2.0}
+  - {name: p1, inertia_kg_m2: 0.2}
+  - {name: w2, inertia_kg_m2: 0.5}
+  - {name: p2, inertia_kg_m2: 0.05}
+  - {name: gen, inertia_kg_m2: 1.0}
+shafts:
+  - {name: s0, between: [rotor, w1], stiffness_N_m_per_rad: 1.0e7}
+  - {name: s1, between: [p1, w2], stiffness_N_m_per_rad: 2.0e6}
+  - {name: s2, between: [p2, gen], stiffness_N_m_per_rad: 5.0e5}
+meshes:
+  - name: first
+    stage: one
+    wheel: {dof: w1, teeth: 60, base_radius_m: 0.15}
+    pinion: {dof: p1, teeth: 20, base_radius_m: 0.05}
+    stiffness: {kind: rectangular, contact_ratio: 1.6, high_N_per_m: 6.0e8, low_N_per_m: 4.0e8}
+  - name: second
+    stage: two
+    wheel: {dof: w2, teeth: 50, base_radius_m: 0.1}
+    pinion: {dof: p2, teeth: 25, base_radius_m: 0.05}
+    stiffness: {kind: rectangular, contact_ratio: 1.5, high_N_per_m: 3.0e8, low_N_per_m: 2.0e8}
+damping: {kind: stiffness_proportional, beta_s: 2.0e-6}
+input: {dof: rotor, nominal_rad_s: 20.0, range_rad_s: [10.0, 30.0]}
+'''
+
+
+def test_zones_json_stdout_is_only_json_progress_on_stderr(tmp_path):
+    """A drivetrain's stages are built side by side, a 'zone map: <stage> done' line each:
+    on stderr, so the whole stdout is the JSON (cold, then from the cache). Also the one-stage
+    path with its progress bar (the only other --json of the CLI)."""
+    import json
+    model = tmp_path / 'dt.yaml'
+    model.write_text(SMALL_DRIVETRAIN)
+    args = ('zones', '--model', str(model), '--json', '--harmonics', '2', '--k-max', '2',
+            '--range', '600:800', '--step', '25', '--cache-dir', str(tmp_path / 'cache'))
+    cold = run(*args)
+    assert cold.returncode == 0, cold.stderr
+    j = json.loads(cold.stdout)
+    assert j['settings']['zone_min_rad_s'] == pytest.approx(600) and j['zones']
+    for stage in ('one', 'two'):
+        assert f'zone map: {stage} stage done' in cold.stderr
+    warm = run(*args)
+    assert warm.returncode == 0 and json.loads(warm.stdout) == j
+    assert 'zone map:' not in warm.stderr                 # from the cache: nothing built
+    one = run('zones', '--json', '--harmonics', '3', '--range', '540:560', '--step', '5',
+              '--cache-dir', str(tmp_path / 'cache'))
+    assert one.returncode == 0, one.stderr
+    assert json.loads(one.stdout)['settings']['zone_max_rad_s'] == pytest.approx(560)
