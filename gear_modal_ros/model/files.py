@@ -15,13 +15,14 @@ resolved. The model file's own directory is not allowed by itself: since the mod
 resolve inside an allowed directory, a name beside or below it is allowed whenever that is,
 and ``../`` out of it is allowed only as far as it stays inside. So a symlink inside an
 allowed directory that points outside is refused; one outside that points inside is accepted
-(what is read is where it points). A refused path is a :class:`~gear_modal_ros.errors.
-ModelError` naming the key (``file: key.path``), the name as given and the resolved path,
-raised before the file is opened or even looked at (a FIFO or a device outside is never
-touched). The resolved path is the one then read, so a symlink changed after the check
-cannot move the read outside; directories below the allowed ones that someone else can write
-to remain the caller's concern (a renamed directory on the resolved path between the check
-and the open).
+(what is read is where it points). A refused path is a
+:class:`~gear_modal_ros.errors.ModelError` naming the key (``file: key.path``), the name as
+given and the resolved path, raised before the file is opened (resolving reads only the
+directory entries and symlinks on the way: a FIFO or a device outside is never opened). The
+resolved path, free of symlinks at the check, is the one then read, and a table not through
+a symlink (one swapped for a symlink after the check is refused, not followed); a directory
+on that path replaced between the check and the open is not detected, so the allowed
+directories should not be writable by whoever the confinement is against.
 
 Without ``allowed_dirs`` (None) nothing is confined: a command line user's model may name
 any table.
@@ -152,6 +153,12 @@ class ModelFiles:
         self.base_dir = Path(base_dir if base_dir is not None else '.')
         self.allowed = allowed_directories(allowed_dirs)
 
+    @property
+    def follow_symlinks(self) -> bool:
+        """Whether a file is read through a symlink: only when not confined (a confined path
+        is resolved, so a symlink there appeared after the check)."""
+        return self.allowed is None
+
     def path(self, m, key: str) -> Path:
         """The file named by the string ``key`` of the model mapping ``m`` (a
         :class:`~.fields.FieldMap`): joined to ``base_dir``, confined (resolved) when
@@ -164,10 +171,11 @@ class ModelFiles:
             (naming ``file: key.path`` and the resolved path).
         """
         name = m.string(key)
-        return confine(self.base_dir / name, self.allowed, m.loc(key), '= ' + path_text(repr(name), 80))
+        given = '= ' + path_text(repr(name), 80)
+        return confine(self.base_dir / name, self.allowed, m.loc(key), given)
 
 
-def read_regular(path: Path, max_bytes: int) -> bytes | None:
+def read_regular(path: Path, max_bytes: int, follow_symlinks: bool = True) -> bytes | None:
     """At most ``max_bytes + 1`` bytes of a regular file; None when ``path`` is not one.
 
     Never blocks: a FIFO, a device or a directory is refused by its status before it is
@@ -179,6 +187,9 @@ def read_regular(path: Path, max_bytes: int) -> bytes | None:
     path : Path
     max_bytes : int
         The caller's limit (one byte more is read, so that "too large" can be told).
+    follow_symlinks : bool, default True
+        False: a symlink as the last part of ``path`` is not a regular file (a confined path
+        is resolved, so a symlink there appeared after the check).
 
     Returns
     -------
@@ -190,11 +201,13 @@ def read_regular(path: Path, max_bytes: int) -> bytes | None:
     OSError
         The file exists but cannot be read (permission, I/O error).
     """
+    flags = os.O_RDONLY | getattr(os, 'O_NONBLOCK', 0) | getattr(os, 'O_CLOEXEC', 0)
+    if not follow_symlinks:
+        flags |= getattr(os, 'O_NOFOLLOW', 0)
     try:
-        if not stat.S_ISREG(os.stat(path).st_mode):
+        if not stat.S_ISREG(os.stat(path, follow_symlinks=follow_symlinks).st_mode):
             return None
-        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NONBLOCK', 0)
-                     | getattr(os, 'O_CLOEXEC', 0))
+        fd = os.open(path, flags)
     except (FileNotFoundError, NotADirectoryError, ValueError):
         return None
     with os.fdopen(fd, 'rb') as fh:

@@ -331,7 +331,7 @@ def _read_stiffness(m: _Map, face_width_m, files: ModelFiles, gear=None):
     elif kind == 'rectangular':
         s = _read_rectangular(m, face_width_m, gear)
     elif kind == 'table':
-        s = read_table(files.path(m, 'file'), m.loc('file'), face_width_m)
+        s = read_table(files.path(m, 'file'), m.loc('file'), face_width_m, files.follow_symlinks)
     else:
         s = _read_fourier(m, face_width_m)
     m.done()
@@ -429,7 +429,7 @@ def _read_load_tables(m: _Map, face_width_m, files: ModelFiles, gear=None):
         tm = _Map(t, f'{m.where}.tables[{i}]', m.src)
         torque = tm.number('torque_N_m', nonneg=True)
         rows.append((torque, read_table(files.path(tm, 'file'), tm.loc('file'),
-                                         face_width_m)))
+                                         face_width_m, files.follow_symlinks)))
         tm.done()
     rows.sort(key=lambda r: r[0])
     ts = [r[0] for r in rows]

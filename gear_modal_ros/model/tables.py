@@ -30,7 +30,8 @@ POSITION_COLUMNS = {'position_rad': 1.0, 'position_fraction': TWO_PI,
                     'position_deg': np.pi / 180}
 
 
-def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
+def read_table(path: Path, where: str, face_width_m, follow_symlinks: bool = True
+               ) -> TabulatedStiffness:
     """A stiffness table CSV: one position and one stiffness column, one period at most.
 
     Parameters
@@ -42,6 +43,8 @@ def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
         ``file: key.path`` of the key that names the table, the prefix of every message.
     face_width_m : float or None, m
         Mesh face width (None: a per-face-width stiffness column is refused).
+    follow_symlinks : bool, default True
+        False (a confined, resolved path): a symlink as the file is refused, not followed.
 
     Returns
     -------
@@ -49,7 +52,7 @@ def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
         Positions in rad, stiffness in N/m.
     """
     name = show(path.name)
-    rows = _read_rows(path, where, name)
+    rows = _read_rows(path, where, name, follow_symlinks)
     if len(rows) < 3:
         fail(where, f'stiffness table {name} needs a header and at least 2 rows')
     stiff_cols = {'stiffness_N_per_m': 1.0}
@@ -74,10 +77,10 @@ def read_table(path: Path, where: str, face_width_m) -> TabulatedStiffness:
     return TabulatedStiffness(x, y)
 
 
-def _read_rows(path: Path, where: str, name: str) -> list:
+def _read_rows(path: Path, where: str, name: str, follow_symlinks: bool = True) -> list:
     """[(line number, cells)] of the non-blank, non-comment rows of the file."""
     try:
-        raw = read_regular(path, MAX_TABLE_BYTES)
+        raw = read_regular(path, MAX_TABLE_BYTES, follow_symlinks)
     except OSError as exc:
         fail(where, f'cannot read stiffness table {name}: {exc.strerror or type(exc).__name__}')
     if raw is None:

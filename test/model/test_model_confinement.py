@@ -216,3 +216,32 @@ def test_bad_allowed_dirs_named(tree, allowed, error, expect):
     p = _model_file(tree, _table('k.csv'))
     with pytest.raises(error, match=expect):
         load_model(p, allowed_dirs=allowed)
+
+
+def test_read_regular_refuses_fifo_directory_and_unfollowed_symlink(tree):
+    """What a confined load reads with: regular files only, a FIFO refused without blocking
+    (also inside the allowed directories), a symlink as the last part refused when the path
+    was resolved (it appeared after the check)."""
+    from gear_modal_ros.model.files import read_regular
+    k = tree / 'allowed/tables/k.csv'
+    fifo = tree / 'allowed/tables/fifo.csv'
+    os.mkfifo(fifo)
+    (tree / 'allowed/tables/link.csv').symlink_to(k)
+    assert read_regular(k, 10) == TABLE.encode()[:11]
+    assert read_regular(tree / 'allowed/tables/link.csv', 1 << 20) == TABLE.encode()
+    assert read_regular(tree / 'allowed/tables/link.csv', 1 << 20, follow_symlinks=False) is None
+    done = []
+    t = threading.Thread(target=lambda: done.append(read_regular(fifo, 10)), daemon=True)
+    t.start()
+    t.join(10.0)
+    if t.is_alive():
+        with open(fifo, 'w'):
+            pass
+        pytest.fail('read_regular blocked on a FIFO')
+    assert done == [None]
+    assert read_regular(tree / 'allowed', 10) is None
+    assert read_regular(tree / 'missing.csv', 10) is None
+    p = _model_file(tree, _table('fifo.csv'), name='f.yaml')
+    (tree / 'allowed/models/fifo.csv').symlink_to(fifo)
+    _refused(p, [tree / 'allowed'], 'stiffness.file: stiffness table', 'not found (or not a '
+             'regular file)')
