@@ -23,7 +23,9 @@ Writer layout (what ``ros2 bag`` and the ``rosbags`` reader expect):
 The reader keeps what a standard reader keeps and more: whole files through their chunk
 index, unfinished or damaged ones record by record with resynchronisation at the next readable
 chunk; it reads every file of a bag directory, refuses what is not a regular MCAP file and
-never follows ``relative_file_paths`` out of the directory (see ``read_bag``).
+never follows ``relative_file_paths`` out of the directory (see ``read_bag``). It also reads
+rosbag2's sqlite3 storage (``.db3``, the default before Jazzy) with the same care
+(:mod:`gear_modal_ros.io.db3`), into the same ``BagContents``.
 
 This module needs the ROS message packages only for schema text (files under share/) and for
 (de)serialisation in the reader helpers; it never starts rclpy.
@@ -47,6 +49,7 @@ from typing import NamedTuple
 import yaml
 
 from ..errors import BagError
+from .db3 import SQLITE_MAGIC, Db3File, Db3Unreadable
 
 __all__ = ['BagWriter', 'BagMessage', 'BagContents', 'read_bag', 'recover_bag', 'bag_files',
            'schema_text', 'type_hash', 'share_dirs']
@@ -560,6 +563,9 @@ class BagContents:
 
 
 _MAGIC = b'\x89MCAP0\r\n'
+#: the storage files of a bag directory: rosbag2's MCAP and sqlite3 storages
+_STORAGE_EXTS = ('.mcap', '.db3')
+_STORAGE_NAMES = '.mcap or .db3'
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
 _OP_DATA_END = 0x0F
 _CHUNK_HEAD = 9 + 8 + 8 + 8 + 4 + 4     # opcode, length, times, sizes, crc, compression length
@@ -1001,11 +1007,13 @@ def _outside(root: Path, bag: Path, rel) -> str | None:
 
 
 def _listing(bag: Path, problems: list):
-    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml) and its
-    per-file message counts {normalised path: count}."""
+    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml), its
+    per-file message counts {normalised path: count} and the folder the paths are relative to
+    (the bag's parent for metadata versions before 4, which prefix them with the bag's name,
+    as rosbag2_cpp's ``resolve_relative_paths`` reads them)."""
     meta = bag / 'metadata.yaml'
     if not os.path.lexists(meta):
-        return None, {}
+        return None, {}, bag
     try:
         with _open_regular(meta) as fh:
             if os.fstat(fh.fileno()).st_size > _MAX_METADATA:
@@ -1015,36 +1023,47 @@ def _listing(bag: Path, problems: list):
         if not isinstance(listed, list):
             raise TypeError('relative_file_paths is not a list')
         files = info.get('files') or []
+        version = info.get('version')
     except (_Unusable, OSError, yaml.YAMLError, KeyError, TypeError, AttributeError,
             UnicodeDecodeError) as exc:
         why = str(exc) if isinstance(exc, _Unusable) else f'unreadable ({_why(exc)})'
-        problems.append(f'metadata.yaml: {why}; every .mcap of the directory read')
-        return None, {}
-    counts = {os.path.normpath(bag / e['path']): e['message_count'] for e in files
+        problems.append(f'metadata.yaml: {why}; every {_STORAGE_NAMES} file of the directory '
+                        'read')
+        return None, {}, bag
+    base = bag.parent if isinstance(version, int) and version < 4 else bag
+    counts = {os.path.normpath(base / e['path']): e['message_count'] for e in files
               if isinstance(e, dict) and isinstance(e.get('path'), str)
               and isinstance(e.get('message_count'), int)}
-    return listed, counts
+    return listed, counts, base
+
+
+def _storage_files(bag: Path) -> list[Path]:
+    """Every ``*.mcap`` and ``*.db3`` of a directory (hidden names left out, as a glob does),
+    sorted; OSError if the directory cannot be listed (a glob would say nothing)."""
+    return sorted(bag / n for n in os.listdir(bag)
+                  if not n.startswith('.') and n.endswith(_STORAGE_EXTS))
 
 
 def _members(bag: Path):
     """(files, listed message counts, problems) of a bag directory: the files metadata.yaml
-    lists, in its order (missing ones reported), then every other ``*.mcap`` there (reported as
-    not listed); a member that leads outside the directory is reported and not read."""
+    lists, in its order (missing ones reported), then every other ``*.mcap`` and ``*.db3``
+    there (reported as not listed); a member that leads outside the directory is reported and
+    not read."""
     problems: list[str] = []
-    listed, counts = _listing(bag, problems)
+    listed, counts, base = _listing(bag, problems)
     root = bag.resolve()
     files, seen = [], set()
     for rel in listed or []:
-        why = _outside(root, bag, rel)
-        key = os.path.normpath(bag / rel) if isinstance(rel, str) else None
+        why = _outside(root, base, rel)
+        key = os.path.normpath(base / rel) if isinstance(rel, str) else None
         if why:
             problems.append(f'metadata.yaml: {rel!r} not read: {why}')
-        elif not os.path.lexists(bag / rel):
+        elif not os.path.lexists(base / rel):
             problems.append(f'{rel}: listed in metadata.yaml but missing')
         elif key not in seen:
-            files.append(bag / rel)
+            files.append(base / rel)
         seen.add(key)
-    for f in sorted(bag.glob('*.mcap')):
+    for f in _storage_files(bag):
         if os.path.normpath(f) in seen:
             continue
         why = _outside(root, bag, f.name)
@@ -1064,18 +1083,22 @@ def _bag(path) -> tuple[Path, list, dict, list, bool]:
     try:
         st = os.stat(p)
     except FileNotFoundError:
-        raise BagError(f'{p}: no such bag (a rosbag2 directory or an .mcap file)') from None
+        raise BagError(f'{p}: no such bag (a rosbag2 directory, an .mcap or a .db3 file)'
+                       ) from None
     except OSError as exc:
         raise BagError(f'{p}: cannot be read ({exc.strerror or exc})') from None
     if stat.S_ISDIR(st.st_mode):
-        files, counts, problems = _members(p)
+        try:
+            files, counts, problems = _members(p)
+        except OSError as exc:          # the directory cannot be listed
+            raise BagError(f'{p}: cannot be read ({exc.strerror or exc})') from None
         if not files:
-            raise BagError(f'{p}: no .mcap files in this directory'
+            raise BagError(f'{p}: no {_STORAGE_NAMES} files in this directory'
                            + (f' ({"; ".join(problems)})' if problems else ''))
         return p, files, counts, problems, False
     kind = _kind(st)
     if kind:
-        raise BagError(f'{p}: {kind} (a bag is a rosbag2 directory or an .mcap file)')
+        raise BagError(f'{p}: {kind} (a bag is a rosbag2 directory, an .mcap or a .db3 file)')
     return p, [p], {}, [], True
 
 
@@ -1085,18 +1108,20 @@ def bag_files(path) -> list[Path]:
     Parameters
     ----------
     path : path-like
-        A rosbag2 directory or one .mcap file.
+        A rosbag2 directory, one .mcap or one .db3 file.
 
     Returns
     -------
     list of Path
         For a directory: the files ``metadata.yaml`` lists (in its order, those present and
-        inside the directory), then every other ``*.mcap`` there; else ``[path]``.
+        inside the directory; relative to the bag's parent for metadata versions before 4),
+        then every other ``*.mcap`` and ``*.db3`` there; else ``[path]``.
 
     Raises
     ------
     BagError
-        No such path, not a directory or regular file, or a directory without .mcap files.
+        No such path, not a directory or regular file, a directory that cannot be listed or
+        has no .mcap or .db3 files.
     """
     return _bag(path)[1]
 
@@ -1104,16 +1129,19 @@ def bag_files(path) -> list[Path]:
 def read_bag(path, topics: set | None = None) -> BagContents:
     """Read every readable message (all topics, or ``topics``) of a bag, in log-time order.
 
-    Every file of a directory is read (see :func:`bag_files`). A whole file is read through
-    its chunk index, so a chunk with a damaged length field is still found; an unfinished or
-    damaged one record by record, resuming at the next readable chunk after a damaged part.
-    A chunk that fails its CRC or decompression is skipped. What was skipped, missing, not
-    listed or refused is listed in ``problems``.
+    Every file of a directory is read (see :func:`bag_files`), MCAP or sqlite3 (.db3) by its
+    first bytes. A whole MCAP file is read through its chunk index, so a chunk with a damaged
+    length field is still found; an unfinished or damaged one record by record, resuming at
+    the next readable chunk after a damaged part. A chunk that fails its CRC or decompression
+    is skipped. A .db3 file is read read-only in rowid order, resuming after damaged pages
+    (see :mod:`gear_modal_ros.io.db3`); its messages have no publish time (``publish_time_ns``
+    = ``log_time_ns``). What was skipped, missing, not listed or refused is listed in
+    ``problems``.
 
     Parameters
     ----------
     path : path-like
-        A rosbag2 directory or one .mcap file.
+        A rosbag2 directory (MCAP or sqlite3 storage), one .mcap or one .db3 file.
     topics : set of str or None
         Only these topics (default: all; ``topics`` counts every topic anyway).
 
@@ -1124,32 +1152,82 @@ def read_bag(path, topics: set | None = None) -> BagContents:
     Raises
     ------
     BagError
-        No such bag; a file given directly that is not a regular file or not an MCAP file; a
-        directory none of whose files can be read.
+        No such bag; a file given directly that is not a regular file, not an MCAP file or not
+        a readable rosbag2 sqlite3 file; a directory none of whose files can be read.
     """
     p, files, counts, problems, single = _bag(path)
     out = BagContents(p, problems=problems)
     readable = 0
     for f in files:
+        def note(text, name=f.name):
+            out.problems.append(f'{name}: {text}')
         try:
-            data, pos = _load_mcap(f)
+            n = _read_file(f, out, topics, note)
         except _Unusable as exc:
             if single:
                 raise BagError(f'{f}: {exc}') from None
-            out.problems.append(f'{f.name}: {exc}')
+            note(str(exc))
             continue
         readable += 1
-        reader = _FileReader(out, topics)
-        scan = _FileScan(f.name, data, reader, out.problems)
-        scan.run(pos)
-        n, listed = reader.finish(scan.note), counts.get(os.path.normpath(f))
+        listed = counts.get(os.path.normpath(f))
         if listed is not None and n < listed:
-            scan.note(f'metadata.yaml lists {listed} messages in it, {n} read')
+            note(f'metadata.yaml lists {listed} messages in it, {n} read')
     if not readable:
-        raise BagError(f'{p}: no readable .mcap file ({"; ".join(out.problems)})')
+        raise BagError(f'{p}: no readable {_STORAGE_NAMES} file ({"; ".join(out.problems)})')
     out.messages.sort(key=lambda m: m.log_time_ns)
     out.topics = {k: (v[0], v[1]) for k, v in out.topics.items()}
     return out
+
+
+def _read_file(f: Path, out: BagContents, topics: set | None, note) -> int:
+    """The messages of one bag file (MCAP or sqlite3, by its first bytes; by its name when it
+    is neither) into ``out``; returns how many had a known topic. _Unusable if it cannot be
+    read at all."""
+    with _open_regular(f) as fh:
+        try:
+            head = fh.read(len(SQLITE_MAGIC))
+        except OSError as exc:
+            raise _Unusable(f'cannot be read ({exc.strerror or exc})') from None
+    if head == SQLITE_MAGIC:
+        return _read_db3(f, out, topics, note)
+    if f.suffix == '.db3' and not head.startswith(_MAGIC):
+        raise _Unusable('not a sqlite3 file (empty)' if not head else
+                        "not a sqlite3 file (no 'SQLite format 3' header)")
+    data, pos = _load_mcap(f)
+    reader = _FileReader(out, topics)
+    scan = _FileScan(f.name, data, reader, out.problems)
+    scan.run(pos)
+    return reader.finish(scan.note)
+
+
+def _read_db3(f: Path, out: BagContents, topics: set | None, note) -> int:
+    """The messages of one rosbag2 sqlite3 file into ``out`` (each with its topic's type from
+    its row in ``topics``); returns how many had a known topic."""
+    try:
+        db = Db3File(f, note)
+    except Db3Unreadable as exc:
+        raise _Unusable(str(exc)) from None
+    lost, kept = {}, 0
+    try:
+        names = db.topics()
+        for name, typ in names.values():
+            entry = out.topics.setdefault(name, [typ, 0])
+            entry[0] = entry[0] or typ
+        for tid, t_ns, data in db.messages():
+            nt = names.get(tid)
+            if nt is None:
+                lost[tid] = lost.get(tid, 0) + 1
+                continue
+            out.topics[nt[0]][1] += 1
+            kept += 1
+            if topics is None or nt[0] in topics:
+                out.messages.append(BagMessage(nt[0], nt[1], data, t_ns, t_ns))
+    finally:
+        db.close()
+    for tid, n in sorted(lost.items()):
+        note(f'skipped {n} messages of topic id {tid}: no readable row of its topics table '
+             'has that id')
+    return kept
 
 
 def recover_bag(src, dst) -> tuple[BagContents, Path]:

@@ -256,7 +256,7 @@ def test_only_escaping_paths_is_an_error(tmp_path):
     bag.mkdir()
     (bag / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': {
         'relative_file_paths': ['../../../../etc/passwd']}}))
-    with pytest.raises(BagError, match='no .mcap files.*leads outside the bag directory'):
+    with pytest.raises(BagError, match='no .mcap or .db3 files.*leads outside the bag directory'):
         read_bag(bag)
 
 
