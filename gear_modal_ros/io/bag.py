@@ -1007,13 +1007,13 @@ def _outside(root: Path, bag: Path, rel) -> str | None:
 
 
 def _listing(bag: Path, problems: list):
-    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml), its
-    per-file message counts {normalised path: count} and the folder the paths are relative to
-    (the bag's parent for metadata versions before 4, which prefix them with the bag's name,
-    as rosbag2_cpp's ``resolve_relative_paths`` reads them)."""
+    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml) and its
+    per-file message counts {normalised path: count}. Before metadata version 4 the paths
+    start with the bag folder's name (rosbag2_cpp's ``resolve_relative_paths`` reads them from
+    the bag's parent): that first part is dropped, so a renamed bag folder still reads."""
     meta = bag / 'metadata.yaml'
     if not os.path.lexists(meta):
-        return None, {}, bag
+        return None, {}
     try:
         with _open_regular(meta) as fh:
             if os.fstat(fh.fileno()).st_size > _MAX_METADATA:
@@ -1029,12 +1029,22 @@ def _listing(bag: Path, problems: list):
         why = str(exc) if isinstance(exc, _Unusable) else f'unreadable ({_why(exc)})'
         problems.append(f'metadata.yaml: {why}; every {_STORAGE_NAMES} file of the directory '
                         'read')
-        return None, {}, bag
-    base = bag.parent if isinstance(version, int) and version < 4 else bag
-    counts = {os.path.normpath(base / e['path']): e['message_count'] for e in files
+        return None, {}
+    if isinstance(version, int) and version < 4:
+        listed = [_in_bag_folder(rel) for rel in listed]
+    counts = {os.path.normpath(bag / e['path']): e['message_count'] for e in files
               if isinstance(e, dict) and isinstance(e.get('path'), str)
               and isinstance(e.get('message_count'), int)}
-    return listed, counts, base
+    return listed, counts
+
+
+def _in_bag_folder(rel):
+    """A relative_file_paths entry of metadata before version 4 (``<bag folder>/<file>``)
+    relative to the bag folder itself."""
+    if not isinstance(rel, str) or os.path.isabs(rel):
+        return rel
+    parts = Path(rel).parts
+    return str(Path(*parts[1:])) if len(parts) > 1 else rel
 
 
 def _storage_files(bag: Path) -> list[Path]:
@@ -1050,18 +1060,18 @@ def _members(bag: Path):
     there (reported as not listed); a member that leads outside the directory is reported and
     not read."""
     problems: list[str] = []
-    listed, counts, base = _listing(bag, problems)
+    listed, counts = _listing(bag, problems)
     root = bag.resolve()
     files, seen = [], set()
     for rel in listed or []:
-        why = _outside(root, base, rel)
-        key = os.path.normpath(base / rel) if isinstance(rel, str) else None
+        why = _outside(root, bag, rel)
+        key = os.path.normpath(bag / rel) if isinstance(rel, str) else None
         if why:
             problems.append(f'metadata.yaml: {rel!r} not read: {why}')
-        elif not os.path.lexists(base / rel):
+        elif not os.path.lexists(bag / rel):
             problems.append(f'{rel}: listed in metadata.yaml but missing')
         elif key not in seen:
-            files.append(base / rel)
+            files.append(bag / rel)
         seen.add(key)
     for f in _storage_files(bag):
         if os.path.normpath(f) in seen:
@@ -1114,7 +1124,8 @@ def bag_files(path) -> list[Path]:
     -------
     list of Path
         For a directory: the files ``metadata.yaml`` lists (in its order, those present and
-        inside the directory; relative to the bag's parent for metadata versions before 4),
+        inside the directory; before metadata version 4 without their first part, the bag
+        folder's name),
         then every other ``*.mcap`` and ``*.db3`` there; else ``[path]``.
 
     Raises

@@ -39,6 +39,7 @@ SQLITE_MAGIC = b'SQLite format 3\x00'
 _TOPIC_COLS = ('id', 'name', 'type')
 _MESSAGE_COLS = ('id', 'topic_id', 'timestamp', 'data')
 _FAR = 2 ** 62                      # probes stop beyond this rowid distance
+_NO_KEY = -2 ** 63                  # the smallest int64: where a timestamp scan starts blind
 _SLACK_NS = 1_000_000_000           # a row's time may stray this far from its neighbours' [ns]
 
 
@@ -250,6 +251,10 @@ class Db3File:
         ok, listed = self._in_index(index, rows)
         if ok.all():
             return rows
+        if not ok.any() and not listed.any():
+            self.note(f'the timestamp index is unreadable: the {len(rows)} message rows read '
+                      'kept unconfirmed')
+            return rows
         keep = _vouched(rows, ok, listed)
         kept = [r for r, k in zip(rows, keep) if k]
         vouched = int(keep.sum() - ok.sum())
@@ -336,7 +341,7 @@ class Db3File:
         try:
             row = self.con.execute(f'SELECT min({key}) FROM ({select})').fetchone()
         except sqlite3.Error:
-            return 1 if key == 'rowid' else -2 ** 63
+            return 1 if key == 'rowid' else _NO_KEY
         return row[0] if row[0] is None or type(row[0]) is int else 1
 
     def _probe(self, sql: str, x: int):
@@ -370,7 +375,8 @@ class Db3File:
                 else:
                     hi, found = mid, at
         if good is None or found is None:
-            self.note(f'{what}: rows from {key} {bad} on unreadable ({why})')
+            at = 'the start' if bad <= _NO_KEY + 1 else f'{key} {bad}'
+            self.note(f'{what}: rows from {at} on unreadable ({why})')
             return None
         self.note(f'{what}: rows with {key} {bad}..{found - 1} unreadable ({why}); read on '
                   f'from {key} {found}')
@@ -380,9 +386,9 @@ class Db3File:
 def _vouched(rows: list, ok, listed):
     """Which rows to keep: the confirmed (``ok``), and those whose rowid is not in the index
     (that part of it unreadable) whose timestamp fits between the row kept before and the next
-    confirmed one (rowid order, ``_SLACK_NS`` either side) or, after the last confirmed row,
-    lies within ``_SLACK_NS`` of the row kept before. A row a damaged cell made up has a
-    timestamp far from its neighbours'.
+    confirmed one (rowid order, ``_SLACK_NS`` either side), or, after the last confirmed row,
+    lies within ``_SLACK_NS`` of the row kept before (before the first kept row: of the row
+    kept after it). A row a damaged cell made up has a timestamp far from its neighbours'.
 
     Parameters
     ----------
@@ -400,11 +406,15 @@ def _vouched(rows: list, ok, listed):
     for i in range(len(rows) - 1, -1, -1):
         t_next[i] = seen
         seen = rows[i][2] if ok[i] else seen
-    t_prev = None
+    t_prev, first = None, None
     for i, r in enumerate(rows):
         if not ok[i] and not listed[i] and t_prev is not None:
             hi = t_next[i]
             keep[i] = (t_prev - _SLACK_NS <= r[2] <= hi + _SLACK_NS if hi is not None
                        else abs(r[2] - t_prev) <= _SLACK_NS)
-        t_prev = r[2] if keep[i] else t_prev
+        if keep[i]:
+            t_prev, first = r[2], i if first is None else first
+    for i in range(first - 1 if first is not None else -1, -1, -1):   # before the first kept
+        if not listed[i] and abs(rows[i][2] - rows[first][2]) <= _SLACK_NS:
+            keep[i], first = True, i
     return keep
