@@ -491,14 +491,36 @@ def cmd_fleet(args) -> int:
     run = run_fleet(args.fleet, args.out, args.workers, args.address,
                     progress=not args.no_progress, outputs=args.outputs)
     rate = f', {run.samples / run.wall_s:.0f} samples/s' if run.done else ''
-    print(f'fleet {args.fleet}: {len(run.done)} bags replayed, {len(run.skipped)} already done '
-          f'(skipped), {len(run.failed)} failed; {run.wall_s:.1f} s{rate}')
+    dups = f', {len(run.duplicates)} duplicates' if run.duplicates else ''
+    _say(f'fleet {args.fleet}: {len(run.done)} bags replayed, {len(run.skipped)} already done '
+         f'(skipped), {len(run.failed)} failed{dups}; {run.wall_s:.1f} s{rate}')
     for turbine, bag, why in run.failed:
-        print(f'  failed: {turbine} {bag}: {why}')
-    print(f'results: {run.root}/bags/*/*.parquet; views: {run.database}')
-    print(f'report: {", ".join(str(p) for p in run.report)}')
-    print(f"query: duckdb {run.database} \"SELECT * FROM zone_exposure WHERE monitored\"")
+        _say(f'  failed: {turbine} {bag}: {why}')
+    for turbine, bag, first in run.duplicates:
+        _say(f'  duplicate: {turbine} {bag}: the same content as {first} (replayed once)')
+    for turbine, bag, n, reasons, reversals in run.unused:
+        _say(f'  not used: {turbine} {bag}: {_unused_text(n, reasons, reversals)}')
+    _say(f'results: {run.root}/bags/*/*.parquet; views: {run.database}')
+    _say(f'report: {", ".join(str(p) for p in run.report)}')
+    _say(f"query: duckdb {run.database} \"SELECT * FROM zone_exposure WHERE monitored\"")
     return 1 if run.failed else 0
+
+
+def _unused_text(n: int, reasons: dict, reversals: int) -> str:
+    """'12 input messages not used (jump 10, undecodable 2); 1 time reversal'."""
+    parts = []
+    if n:
+        parts.append(f'{n} input messages not used ('
+                     + ', '.join(f'{why} {k}' for why, k in reasons.items()) + ')')
+    if reversals:
+        parts.append(f'{reversals} time reversal{"s" if reversals > 1 else ""}')
+    return '; '.join(parts)
+
+
+def _say(text: str):
+    """Print a line that may hold a path of undecodable bytes (surrogate escapes), which a
+    strict UTF-8 stdout would refuse: those bytes are shown as ``\\xNN``."""
+    print(text.encode('utf-8', 'surrogateescape').decode('utf-8', 'backslashreplace'))
 
 
 def cmd_make_demo_fleet(args) -> int:

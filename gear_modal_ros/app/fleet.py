@@ -9,6 +9,13 @@ Ray task, the exposure to every zone stored as Parquet and queried with DuckDB.
 - Local Ray by default (``--workers`` processes, bound to 127.0.0.1, no dashboard); an existing
   cluster with ``--address``. A task whose worker is lost is retried (``MAX_RETRIES``); a bag
   that cannot be read is stored as failed with its reason, the others go on.
+- Every path the fleet file names or matches is one row of the ``bags`` table: ``done``,
+  ``failed`` (with the reason: also a path that is no readable bag, which is never replayed)
+  or ``duplicate`` (the same content, settings and turbine as an earlier path, named in
+  ``duplicate_of``: replayed once; a duplicate of a failed bag is failed too).
+- Every input message a replay did not use is counted by reason (``bags.rejected``, the
+  ``rejections`` table), and so are the times its log time went backwards
+  (``bags.time_reversals``).
 - Results are keyed by the bag's content and the settings (model file included): a re-run
   skips every bag already done, so an interrupted run resumes.
 """
@@ -24,9 +31,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..errors import GearModalError
-from ..io.fleet_store import ResultStore, load_fleet, table_schema, write_views
+from ..io.fleet_store import ResultStore, load_fleet, table_of, write_views
 
-__all__ = ['MAX_RETRIES', 'FleetRun', 'replay_bag', 'bag_tables', 'run_fleet', 'fleet_report']
+__all__ = ['MAX_RETRIES', 'FleetRun', 'replay_bag', 'bag_tables', 'path_rows', 'run_fleet',
+           'unused_inputs', 'fleet_report']
 
 #: a task whose worker process died is run again this many times
 MAX_RETRIES = 2
@@ -39,7 +47,11 @@ class FleetRun:
     root: Path
     done: list = field(default_factory=list)       # keys replayed now
     skipped: list = field(default_factory=list)    # keys done before
-    failed: list = field(default_factory=list)     # (turbine, bag, reason)
+    failed: list = field(default_factory=list)     # (turbine, bag, reason), every path
+    duplicates: list = field(default_factory=list)  # (turbine, bag, the path it duplicates)
+    # bags with input messages not used or time reversals: (turbine, bag, rejected,
+    # {reason: count}, time reversals)
+    unused: list = field(default_factory=list)
     wall_s: float = 0.0
     samples: int = 0
     database: Path | None = None
@@ -73,24 +85,48 @@ def replay_bag(bag, build, outputs_dir=None) -> dict:
     return bag_tables(bag, res, holder['c'], time.perf_counter() - t0)
 
 
-def _table(name: str, rows: list[dict]):
-    import pyarrow as pa
-    schema = table_schema(name)
-    return pa.table({n: [r[n] for r in rows] for n in schema.names}, schema=schema)
+def _row(bag, **values) -> dict:
+    """A ``bags`` row of ``bag``: failed, nothing counted, unless ``values`` say otherwise."""
+    row = {'turbine': bag.turbine, 'bag': str(bag.path), 'key': bag.key, 'status': 'failed',
+           'reason': '', 'problems': '', 'samples': 0, 'skipped': 0, 'rejected': 0,
+           'time_reversals': 0, 'start_ns': 0, 'duration_s': 0.0, 'wall_s': 0.0,
+           'model_hash': '', 'bag_hash': bag.bag_hash, 'settings_hash': bag.settings_hash,
+           'duplicate_of': bag.duplicate_of}
+    row.update(values)
+    return row
 
 
 def bag_tables(bag, res, collector, wall_s: float, reason: str = '') -> dict:
-    """The tables of one replayed bag (or of one that failed, with ``reason``)."""
+    """The tables of one replayed bag (or of one that failed, with ``reason``).
+
+    Parameters
+    ----------
+    bag : FleetBag
+    res : ReplayResult or None
+        The replay (None: it failed).
+    collector : ExposureCollector or None
+        What watched the replay's evaluations.
+    wall_s : float
+        The replay's wall time [s].
+    reason : str
+        Why it failed (``res`` None).
+
+    Returns
+    -------
+    dict
+        ``tables`` (name -> pyarrow Table, every one of ``TABLES``) and ``summary`` (the
+        ``bags`` row).
+    """
     who = {'turbine': bag.turbine, 'bag': str(bag.path), 'key': bag.key}
-    row = dict(who, status='failed' if res is None else 'done', reason=reason,
-               problems='; '.join(res.problems) if res else '', samples=res.samples if res
-               else 0, skipped=res.skipped if res else 0, start_ns=res.start_ns if res else 0,
-               duration_s=collector.t_last_s - collector.t_first_s if collector else 0.0,
-               wall_s=wall_s,
-               model_hash=collector.pred.zone_map.model_hash if collector else '',
-               bag_hash=bag.bag_hash, settings_hash=bag.settings_hash)
+    row = _row(bag, reason=reason, wall_s=wall_s)
+    if res is not None:
+        row.update(status='done', problems='; '.join(res.problems), samples=res.samples,
+                   skipped=res.skipped, rejected=res.rejected,
+                   time_reversals=len(res.time_reversals), start_ns=res.start_ns,
+                   duration_s=collector.t_last_s - collector.t_first_s,
+                   model_hash=collector.pred.zone_map.model_hash)
     tables = {'bags': [row], 'exposure': [], 'levels': [], 'histograms': [], 'changes': [],
-              'events': []}
+              'events': [], 'rejections': []}
     if res is not None:
         tables['exposure'] = [dict(who, **asdict(e)) for e in collector.finish()]
         tables['levels'] = [dict(who, mode=m, level=lv, seconds=sec)
@@ -100,7 +136,45 @@ def bag_tables(bag, res, collector, wall_s: float, reason: str = '') -> dict:
         tables['changes'] = [dict(who, t_s=c.t_s, mode=c.mode, label=c.label, old=int(c.old),
                                   new=int(c.new), message=c.message) for c in res.changes]
         tables['events'] = [dict(who, **asdict(e)) for e in res.events]
-    return {'tables': {k: _table(k, v) for k, v in tables.items()}, 'summary': row}
+        tables['rejections'] = [dict(who, reason=str(why), count=int(n))
+                                for why, n in sorted(res.rejections.items()) if n]
+    return {'tables': {k: table_of(k, v) for k, v in tables.items()}, 'summary': row}
+
+
+def path_rows(bags, store) -> list[dict]:
+    """The ``bags`` table of a fleet: one row per path, in the fleet file's order.
+
+    Parameters
+    ----------
+    bags : list of FleetBag
+        From :func:`~gear_modal_ros.io.fleet_store.load_fleet`.
+    store : ResultStore
+        Holding every replayed bag's result.
+
+    Returns
+    -------
+    list of dict
+        A replayed bag's stored row (with the path as listed now); a path that is no
+        readable bag failed, with its error; a duplicate's row names its first path, failed
+        with that one's reason if it failed.
+    """
+    rows = []
+    for b in bags:
+        if b.error:
+            rows.append(_row(b, reason=b.error))
+            continue
+        first = store.summary(b.key) if store.done(b.key) else None
+        if first is None:
+            rows.append(_row(b, reason='no result stored (not replayed)'))
+        elif not b.duplicate_of:
+            rows.append({**_row(b), **first, 'bag': str(b.path), 'duplicate_of': ''})
+        elif first['status'] == 'failed':
+            rows.append(_row(b, reason=f"{first['reason']} (the same content as "
+                                       f'{b.duplicate_of}: not replayed again)'))
+        else:
+            rows.append(_row(b, status='duplicate', reason=f'the same content as '
+                                                           f'{b.duplicate_of}: replayed once'))
+    return rows
 
 
 def _start_ray(workers: int, address: str | None):
@@ -144,18 +218,49 @@ def run_fleet(fleet_file, out_dir, workers: int = 2, address: str | None = None,
     bags = load_fleet(fleet_file)
     store = ResultStore(out_dir)
     store.clear_partial()          # staging folders of an interrupted run: never results
-    run = FleetRun(store.root, skipped=[b.key for b in bags if store.done(b.key)])
-    todo = [b for b in bags if not store.done(b.key)]
-    todo = list({b.key: b for b in todo}.values())          # a bag listed twice: once
+    first = [b for b in bags if b.key and not b.duplicate_of]     # each key once
+    run = FleetRun(store.root, skipped=[b.key for b in first if store.done(b.key)])
+    todo = [b for b in first if not store.done(b.key)]
     if todo:
         _run_tasks(todo, store, run, workers, address, progress, outputs)
-    keys = list(dict.fromkeys(b.key for b in bags))
-    run.failed = [(s['turbine'], s['bag'], s['reason']) for s in map(store.summary, keys)
-                  if s['status'] == 'failed']
-    run.database = write_views(store.root, keys)
+    rows = path_rows(bags, store)
+    run.failed = [(r['turbine'], r['bag'], r['reason']) for r in rows if r['status'] == 'failed']
+    run.duplicates = [(r['turbine'], r['bag'], r['duplicate_of']) for r in rows
+                      if r['status'] == 'duplicate']
+    run.database = write_views(store.root, [b.key for b in first], rows)
+    run.unused = unused_inputs(run.database)
     run.report = fleet_report(run.database, store.root)
     run.wall_s = time.perf_counter() - t0
     return run
+
+
+def unused_inputs(database) -> list:
+    """The bags (replayed, not duplicates) with input messages not used or time reversals.
+
+    Parameters
+    ----------
+    database : path-like
+        ``fleet.duckdb`` (:func:`~gear_modal_ros.io.fleet_store.write_views`).
+
+    Returns
+    -------
+    list of (turbine, bag, rejected, {reason: count}, time reversals)
+        In turbine and bag order.
+    """
+    import duckdb
+    con = duckdb.connect(str(database), read_only=True)
+    try:
+        bags = con.execute("SELECT turbine, bag, key, rejected, time_reversals FROM bags "
+                           "WHERE status = 'done' AND (rejected > 0 OR time_reversals > 0) "
+                           'ORDER BY turbine, bag').fetchall()
+        why = con.execute('SELECT key, reason, count FROM rejections '
+                          'ORDER BY key, count DESC, reason').fetchall()
+    finally:
+        con.close()
+    reasons: dict = {}
+    for key, reason, n in why:
+        reasons.setdefault(key, {})[reason] = n
+    return [(tb, bag, n, reasons.get(key, {}), rev) for tb, bag, key, n, rev in bags]
 
 
 def _run_tasks(todo, store, run, workers, address, progress, outputs):
@@ -201,7 +306,21 @@ def _bar(total: int, progress: bool):
 
 def fleet_report(database, root) -> list[Path]:
     """``fleet_report.png`` (time inside and warned per turbine and monitored zone; the
-    warnings of every turbine over time) and ``fleet_report.html`` (the tables)."""
+    warnings of every turbine over time) and ``fleet_report.html`` (the tables: exposure,
+    every path with its status, the input messages not used where a bag had any).
+
+    Parameters
+    ----------
+    database : path-like
+        ``fleet.duckdb``.
+    root : path-like
+        Where the report is written.
+
+    Returns
+    -------
+    list of Path
+        The PNG and the HTML file.
+    """
     import duckdb
     con = duckdb.connect(str(database), read_only=True)
     try:
@@ -209,8 +328,9 @@ def fleet_report(database, root) -> list[Path]:
             'SELECT turbine, zone, cause, time_inside_s, time_warned_s, entries, '
             'min_margin_rad_s, min_nf_inside, bags FROM zone_exposure WHERE monitored '
             'ORDER BY turbine, zone').fetchall()
-        bags = con.execute('SELECT turbine, bag, status, reason, samples, duration_s FROM bags '
-                           'ORDER BY turbine, bag').fetchall()
+        bags = con.execute('SELECT turbine, bag, status, reason, samples, rejected, '
+                           'time_reversals, duration_s FROM bags ORDER BY turbine, bag'
+                           ).fetchall()
         changes = con.execute('SELECT c.turbine, c.bag, c.t_s, c.new FROM changes c '
                               'WHERE c.mode = 0 ORDER BY c.turbine, c.bag, c.t_s').fetchall()
         spans = con.execute("SELECT turbine, bag, start_ns * 1e-9, duration_s FROM bags "
@@ -220,7 +340,7 @@ def fleet_report(database, root) -> list[Path]:
     root = Path(root)
     png = _report_png(expo, _level_spans(spans, changes), root / 'fleet_report.png')
     html = root / 'fleet_report.html'
-    html.write_text(_report_html(expo, bags, png.name))
+    html.write_text(_report_html(expo, bags, unused_inputs(database), png.name))
     return [png, html]
 
 
@@ -289,7 +409,7 @@ def _level_lanes(ax, turbines, levels: dict):
               loc='upper right', ncols=4, fontsize=8)
 
 
-def _report_html(expo, bags, png: str) -> str:
+def _report_html(expo, bags, unused, png: str) -> str:
     def cell(v):
         if isinstance(v, float):
             return '' if math.isnan(v) else ('inf' if math.isinf(v) else f'{v:.3g}')
@@ -300,11 +420,17 @@ def _report_html(expo, bags, png: str) -> str:
         body = ''.join('<tr>' + ''.join(f'<td>{cell(v)}</td>' for v in r) + '</tr>'
                        for r in rows)
         return f'<table border="1" cellpadding="3"><tr>{h}</tr>{body}</table>'
+    unused_rows = [(tb, bag, n, ', '.join(f'{why} {k}' for why, k in reasons.items()), rev)
+                   for tb, bag, n, reasons, rev in unused]
     return ('<html><head><meta charset="utf-8"><title>gear_modal_ros fleet report</title>'
             '</head><body><h1>Fleet report</h1>'
             f'<img src="{png}" width="900"><h2>Exposure per turbine and monitored zone</h2>'
             + table(['turbine', 'zone', 'cause', 'inside [s]', 'warned [s]', 'entries',
                      'min margin [rad/s]', 'min NF inside', 'bags'], expo)
             + '<h2>Bags</h2>'
-            + table(['turbine', 'bag', 'status', 'reason', 'samples', 'duration [s]'], bags)
+            + table(['turbine', 'bag', 'status', 'reason', 'samples', 'not used',
+                     'time reversals', 'duration [s]'], bags)
+            + ('<h2>Input messages not used</h2>' + table(
+                ['turbine', 'bag', 'not used', 'by reason', 'time reversals'], unused_rows)
+               if unused_rows else '')
             + '</body></html>')
