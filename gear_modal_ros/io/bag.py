@@ -572,6 +572,8 @@ _CHUNK_HEAD = 9 + 8 + 8 + 8 + 4 + 4     # opcode, length, times, sizes, crc, com
 _MAX_CHUNK = 4 * 2 ** 30                # mcap's default record size limit
 _COMPRESSIONS = (b'', b'zstd', b'lz4')
 _MAX_METADATA = 64 * 2 ** 20
+_MAX_MESSAGE = 1 << 30                  # a decompressed message beyond this is refused [bytes]
+_ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
 _CHUNK_CUT = 'the file ends inside a chunk'
 _CUT = 'a record runs past the end of the file (cut short, or a damaged length)'
 _NOT_REGULAR = ((stat.S_ISFIFO, 'a FIFO'), (stat.S_ISCHR, 'a character device'),
@@ -1007,13 +1009,14 @@ def _outside(root: Path, bag: Path, rel) -> str | None:
 
 
 def _listing(bag: Path, problems: list):
-    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml) and its
-    per-file message counts {normalised path: count}. Before metadata version 4 the paths
+    """metadata.yaml's relative_file_paths (None without a readable metadata.yaml), its
+    per-file message counts {normalised path: count} and its compression mode ('', 'file' or
+    'message', lower case; rosbag2 writes upper case). Before metadata version 4 the paths
     start with the bag folder's name (rosbag2_cpp's ``resolve_relative_paths`` reads them from
     the bag's parent): that first part is dropped, so a renamed bag folder still reads."""
     meta = bag / 'metadata.yaml'
     if not os.path.lexists(meta):
-        return None, {}
+        return None, {}, ''
     try:
         with _open_regular(meta) as fh:
             if os.fstat(fh.fileno()).st_size > _MAX_METADATA:
@@ -1024,18 +1027,19 @@ def _listing(bag: Path, problems: list):
             raise TypeError('relative_file_paths is not a list')
         files = info.get('files') or []
         version = info.get('version')
+        mode = str(info.get('compression_mode') or '').lower()
     except (_Unusable, OSError, yaml.YAMLError, KeyError, TypeError, AttributeError,
             UnicodeDecodeError) as exc:
         why = str(exc) if isinstance(exc, _Unusable) else f'unreadable ({_why(exc)})'
         problems.append(f'metadata.yaml: {why}; every {_STORAGE_NAMES} file of the directory '
                         'read')
-        return None, {}
+        return None, {}, ''
     if isinstance(version, int) and version < 4:
         listed = [_in_bag_folder(rel) for rel in listed]
     counts = {os.path.normpath(bag / e['path']): e['message_count'] for e in files
               if isinstance(e, dict) and isinstance(e.get('path'), str)
               and isinstance(e.get('message_count'), int)}
-    return listed, counts
+    return listed, counts, mode
 
 
 def _in_bag_folder(rel):
@@ -1055,12 +1059,12 @@ def _storage_files(bag: Path) -> list[Path]:
 
 
 def _members(bag: Path):
-    """(files, listed message counts, problems) of a bag directory: the files metadata.yaml
+    """(files, listed message counts, problems, compression mode) of a bag directory: the files metadata.yaml
     lists, in its order (missing ones reported), then every other ``*.mcap`` and ``*.db3``
     there (reported as not listed); a member that leads outside the directory is reported and
     not read."""
     problems: list[str] = []
-    listed, counts = _listing(bag, problems)
+    listed, counts, mode = _listing(bag, problems)
     root = bag.resolve()
     files, seen = [], set()
     for rel in listed or []:
@@ -1083,12 +1087,12 @@ def _members(bag: Path):
         if listed is not None:
             problems.append(f'{f.name}: not listed in metadata.yaml; read anyway')
         files.append(f)
-    return files, counts, problems
+    return files, counts, problems, mode
 
 
-def _bag(path) -> tuple[Path, list, dict, list, bool]:
-    """(path, files, listed counts, problems, single file) of a bag path; BagError if it is
-    neither a directory nor a regular file."""
+def _bag(path) -> tuple[Path, list, dict, list, bool, str]:
+    """(path, files, listed counts, problems, single file, compression mode) of a bag path;
+    BagError if it is neither a directory nor a regular file."""
     p = Path(path)
     try:
         st = os.stat(p)
@@ -1099,17 +1103,17 @@ def _bag(path) -> tuple[Path, list, dict, list, bool]:
         raise BagError(f'{p}: cannot be read ({exc.strerror or exc})') from None
     if stat.S_ISDIR(st.st_mode):
         try:
-            files, counts, problems = _members(p)
+            files, counts, problems, mode = _members(p)
         except OSError as exc:          # the directory cannot be listed
             raise BagError(f'{p}: cannot be read ({exc.strerror or exc})') from None
         if not files:
             raise BagError(f'{p}: no {_STORAGE_NAMES} files in this directory'
                            + (f' ({"; ".join(problems)})' if problems else ''))
-        return p, files, counts, problems, False
+        return p, files, counts, problems, False, mode
     kind = _kind(st)
     if kind:
         raise BagError(f'{p}: {kind} (a bag is a rosbag2 directory, an .mcap or a .db3 file)')
-    return p, [p], {}, [], True
+    return p, [p], {}, [], True, ''
 
 
 def bag_files(path) -> list[Path]:
@@ -1166,7 +1170,7 @@ def read_bag(path, topics: set | None = None) -> BagContents:
         No such bag; a file given directly that is not a regular file, not an MCAP file or not
         a readable rosbag2 sqlite3 file; a directory none of whose files can be read.
     """
-    p, files, counts, problems, single = _bag(path)
+    p, files, counts, problems, single, mode = _bag(path)
     out = BagContents(p, problems=problems)
     readable = 0
     for f in files:
@@ -1185,15 +1189,18 @@ def read_bag(path, topics: set | None = None) -> BagContents:
             note(f'metadata.yaml lists {listed} messages in it, {n} read')
     if not readable:
         raise BagError(f'{p}: no readable {_STORAGE_NAMES} file ({"; ".join(out.problems)})')
+    if mode == 'message':
+        _decompress(out)
     out.messages.sort(key=lambda m: m.log_time_ns)
     out.topics = {k: (v[0], v[1]) for k, v in out.topics.items()}
     return out
 
 
-def _read_file(f: Path, out: BagContents, topics: set | None, note) -> int:
-    """The messages of one bag file (MCAP or sqlite3, by its first bytes; by its name when it
-    is neither) into ``out``; returns how many had a known topic. _Unusable if it cannot be
-    read at all."""
+def _read_file(f: Path, out: BagContents, topics: set | None, note,
+               nested: bool = False) -> int:
+    """The messages of one bag file (MCAP or sqlite3, by its first bytes, also zstd-compressed
+    as a whole: rosbag2's ``compression_mode: file``; by its name when it is neither) into
+    ``out``; returns how many had a known topic. _Unusable if it cannot be read at all."""
     with _open_regular(f) as fh:
         try:
             head = fh.read(len(SQLITE_MAGIC))
@@ -1201,6 +1208,8 @@ def _read_file(f: Path, out: BagContents, topics: set | None, note) -> int:
             raise _Unusable(f'cannot be read ({exc.strerror or exc})') from None
     if head == SQLITE_MAGIC:
         return _read_db3(f, out, topics, note)
+    if head.startswith(_ZSTD_MAGIC) and not nested:
+        return _read_compressed(f, out, topics, note)
     if f.suffix == '.db3' and not head.startswith(_MAGIC):
         raise _Unusable('not a sqlite3 file (empty)' if not head else
                         "not a sqlite3 file (no 'SQLite format 3' header)")
@@ -1209,6 +1218,58 @@ def _read_file(f: Path, out: BagContents, topics: set | None, note) -> int:
     scan = _FileScan(f.name, data, reader, out.problems)
     scan.run(pos)
     return reader.finish(scan.note)
+
+
+def _read_compressed(f: Path, out: BagContents, topics: set | None, note) -> int:
+    """A zstd-compressed bag file (``x.db3.zstd``, ``x.mcap.zstd``), decompressed to a
+    temporary file and read from there; one cut short is read as far as it decompresses."""
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix='gear_modal_bag_') as tmp:
+        plain = Path(tmp) / (f.name[:-len('.zstd')] if f.name.endswith('.zstd')
+                             else f.name + '.db3')
+        why = _unzstd(f, plain)
+        size = plain.stat().st_size
+        if why and not size:
+            raise _Unusable(f'zstd-compressed, and nothing of it decompresses ({why})')
+        if why:
+            note(f'zstd-compressed, and it decompresses only in part ({why}; {size} bytes): '
+                 'read as far as that goes')
+        return _read_file(plain, out, topics, note, nested=True)
+
+
+def _unzstd(src: Path, dst: Path) -> str:
+    """``src`` zstd-decompressed into ``dst``; '' or why it stopped early."""
+    import zstandard
+    dec = zstandard.ZstdDecompressor().decompressobj()
+    try:
+        with _open_regular(src) as fin, open(dst, 'wb') as fout:
+            while part := fin.read(1 << 20):
+                fout.write(dec.decompress(part))
+    except (zstandard.ZstdError, OSError) as exc:
+        return _why(exc)
+    return '' if dec.eof else 'the compressed data ends early: cut short'
+
+
+def _decompress(out: BagContents):
+    """Every message's data zstd-decompressed (metadata.yaml: ``compression_mode: message``);
+    one that cannot be is dropped, counted per topic in ``problems``."""
+    import zstandard
+    kept, bad = [], {}
+    for m in out.messages:
+        try:
+            with zstandard.ZstdDecompressor().stream_reader(m.data) as r:
+                data = r.read(_MAX_MESSAGE + 1)
+            if len(data) > _MAX_MESSAGE:
+                raise ValueError(f'more than {_MAX_MESSAGE} bytes')
+        except (zstandard.ZstdError, ValueError):
+            bad[m.topic] = bad.get(m.topic, 0) + 1
+            continue
+        m.data = data
+        kept.append(m)
+    out.messages = kept
+    for topic, n in sorted(bad.items()):
+        out.problems.append(f'{topic}: {n} messages not read: their data does not decompress '
+                            '(metadata.yaml: compression_mode message, zstd)')
 
 
 def _read_db3(f: Path, out: BagContents, topics: set | None, note) -> int:

@@ -266,3 +266,30 @@ def test_recover_from_db3_writes_a_clean_mcap_bag(db3_bag, tmp_path):
     ref, topics = rosbags_read(dst)                        # read back independently
     assert by_time(ref) == ours(contents) and len(ref) > 0.5 * N
     assert ours(read_bag(dst)) == ours(contents)
+
+
+@pytest.mark.parametrize('mode', ['message', 'file'])
+def test_zstd_compressed_bags_read_as_rosbags_reads_them(tmp_path, mode):
+    """rosbag2's compression (--compression-mode file or message, zstd), written by rosbags:
+    the same messages as rosbags reads; a compressed file cut short is refused clearly."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+    ts = _typestore()
+    f64 = ts.types['std_msgs/msg/Float64']
+    bag = tmp_path / 'bag'
+    w = Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    w.set_compression(getattr(CompressionMode, mode.upper()), CompressionFormat.ZSTD)
+    with w:
+        c = w.add_connection('/rotor_speed', 'std_msgs/msg/Float64', typestore=ts)
+        for i in range(500):
+            w.write(c, T0 + i * DT, ts.serialize_cdr(f64(data=60.0 + i), 'std_msgs/msg/Float64'))
+    assert (bag / 'bag.db3.zstd').exists() == (mode == 'file')
+    ref, topics = rosbags_read(bag)
+    c = read_bag(bag)
+    assert c.problems == [] and c.topics == topics and ours(c) == by_time(ref)
+    assert len(c.messages) == 500
+    if mode == 'file':
+        f = bag / 'bag.db3.zstd'
+        f.write_bytes(f.read_bytes()[:100])
+        with pytest.raises(BagError, match='bag.db3.zstd: zstd-compressed, and nothing of it '
+                                           'decompresses'):
+            read_bag(bag)
