@@ -1304,15 +1304,18 @@ def _read_db3(f: Path, out: BagContents, topics: set | None, note) -> int:
 
 def recover_bag(src, dst) -> tuple[BagContents, Path]:
     """Rewrite every readable message of a (possibly unfinished or damaged) bag as a clean,
-    finished rosbag2 bag at ``dst``.
+    finished rosbag2 MCAP bag at ``dst``.
 
-    Reads with :func:`read_bag` (so it keeps what that keeps); messages whose schema was lost
-    (no type) cannot be rewritten and are reported in ``problems``.
+    Reads with :func:`read_bag` (so it keeps what that keeps, from MCAP or sqlite3 storage);
+    messages whose schema was lost (no type) cannot be rewritten and are reported in
+    ``problems``. The schemas written are the installed message definitions of each type (a
+    type not installed here cannot be rewritten: FileNotFoundError). A .db3 source has no
+    publish times: the log time stands for it.
 
     Parameters
     ----------
     src : path-like
-        The damaged bag (directory or .mcap).
+        The damaged bag (directory, .mcap or .db3).
     dst : path-like
         A new bag directory.
 

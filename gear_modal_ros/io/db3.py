@@ -53,7 +53,8 @@ def _why(exc: BaseException) -> str:
 
 
 def _uri(path: Path, mode: str) -> str:
-    return f'file:{urllib.parse.quote(os.path.abspath(path))}?{mode}'
+    """A read-only sqlite URI of ``path`` (its bytes percent-encoded: any file name works)."""
+    return f'file:{urllib.parse.quote(os.fsencode(os.path.abspath(path)))}?{mode}'
 
 
 def _connect(path: Path, mode: str) -> sqlite3.Connection:

@@ -101,7 +101,7 @@ def _expand(base: Path, pattern: str, where: str) -> list[tuple[Path, str]]:
     hits, blind = _glob(p)
     out = sorted((h, why) for h in hits if (why := _candidate(h)) is not None)
     out += [(d, f'cannot be looked into for {pattern!r} ({why}): the bags in it, if any, '
-                'are not known') for d, why in blind]
+                'are not known') for d, why in sorted(blind)]
     if not out:
         raise FleetError(f'{where}: {pattern!r} matches no bag')
     return out

@@ -22,6 +22,8 @@ from gear_modal_ros.ros.demo_bag import write_demo_bag
 
 ROOT = Path(__file__).resolve().parents[2]
 PARAMS = ROOT / 'config' / 'monitor.yaml'
+DB3_DIR = os.fsdecode(b'day_1_db3_\xe9')          # a folder name that is no UTF-8
+DB3_SHOWN = 'day_1_db3_\\xe9'                       # ... as the tables and the output show it
 
 
 def to_db3(src: Path, dst: Path):
@@ -53,14 +55,14 @@ def cache_env(demo_cache_home):
 
 @pytest.fixture(scope='module')
 def fleet_dir(tmp_path_factory):
-    """T1: a demo day, its copy, its .db3 rewrite, three copies of one empty bag, a symlink
-    loop, a folder without bag files and a text file (no row); T2: /dev/zero and a missing
-    path."""
+    """T1: a demo day, its copy, its .db3 rewrite (in a folder whose name is no UTF-8), three
+    copies of one empty bag, a symlink loop, a folder without bag files and a text file (no
+    row); T2: /dev/zero and a missing path."""
     d = tmp_path_factory.mktemp('fleet')
     t1 = d / 'T1'
     write_demo_bag(t1 / 'day_1', 60.0, 5.0)
     shutil.copytree(t1 / 'day_1', t1 / 'day_1_copy')
-    to_db3(t1 / 'day_1', t1 / 'day_1_db3')
+    to_db3(t1 / 'day_1', t1 / 'day_1_db3').rename(t1 / DB3_DIR)
     with BagWriter(t1 / 'empty_0'):
         pass
     shutil.copytree(t1 / 'empty_0', t1 / 'empty_1')
@@ -151,7 +153,7 @@ def test_fleet_gives_every_path_a_row_and_replays_db3(fleet_dir, cache_env, tmp_
         con, 'SELECT bag, status, reason, duplicate_of FROM bags')}
     assert len(rows) == 10 and 'notes.txt' not in rows
     assert {k: v[0] for k, v in rows.items()} == {
-        'day_1': 'done', 'day_1_copy': 'duplicate', 'day_1_db3': 'done', 'empty_0': 'failed',
+        'day_1': 'done', 'day_1_copy': 'duplicate', DB3_SHOWN: 'done', 'empty_0': 'failed',
         'empty_1': 'failed', 'empty_2': 'failed', 'loop': 'failed', 'no_bag_here': 'failed',
         'zero': 'failed', 'missing': 'failed'}
     assert rows['day_1_copy'][2] == str(t1 / 'day_1')
@@ -164,7 +166,7 @@ def test_fleet_gives_every_path_a_row_and_replays_db3(fleet_dir, cache_env, tmp_
     assert 'character device' in rows['zero'][1] and 'no such bag' in rows['missing'][1]
     # the .db3 rewrite replays exactly as the MCAP day (its problems: none either)
     keys = dict(_rows(con, "SELECT bag, key FROM bags WHERE status = 'done'"))
-    mcap, db3 = keys[str(t1 / 'day_1')], keys[str(t1 / 'day_1_db3')]
+    mcap, db3 = keys[str(t1 / 'day_1')], keys[f'{t1}/{DB3_SHOWN}']
     assert mcap != db3
     for table in ('exposure', 'levels', 'histograms', 'changes', 'events'):
         cols = [c[0] for c in con.execute(f'DESCRIBE {table}').fetchall()
