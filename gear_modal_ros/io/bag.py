@@ -1059,10 +1059,10 @@ def _storage_files(bag: Path) -> list[Path]:
 
 
 def _members(bag: Path):
-    """(files, listed message counts, problems, compression mode) of a bag directory: the files metadata.yaml
-    lists, in its order (missing ones reported), then every other ``*.mcap`` and ``*.db3``
-    there (reported as not listed); a member that leads outside the directory is reported and
-    not read."""
+    """(files, listed message counts, problems, compression mode) of a bag directory: the
+    files metadata.yaml lists, in its order (missing ones reported), then every other
+    ``*.mcap`` and ``*.db3`` there (reported as not listed); a member that leads outside the
+    directory is reported and not read."""
     problems: list[str] = []
     listed, counts, mode = _listing(bag, problems)
     root = bag.resolve()
