@@ -48,11 +48,13 @@ def demo(tmp_path_factory, demo_cache_home):
 
 
 def _statuses(res):
-    """Every DiagnosticStatus the replay recorded on /diagnostics."""
+    """Every DiagnosticStatus the replay recorded on /diagnostics, as recorded, with its
+    log time: [(t_ns, status)]."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
-    msgs = read_bag(res.run_dir / 'bag', topics={'/diagnostics'}).messages
-    return [st for m in msgs for st in deserialize_message(m.data, DiagnosticArray).status]
+    msgs = read_bag(res.run_dir / 'bag', topics={'/diagnostics'}, order='recorded').messages
+    return [(m.log_time_ns, st) for m in msgs
+            for st in deserialize_message(m.data, DiagnosticArray).status]
 
 
 def _passages(res):
@@ -79,10 +81,15 @@ def test_log_time_going_back_is_a_new_segment_and_the_zone_passages_are_still_se
     # every zone entered and left before and after the reversal, as on the monotonic bag
     assert _passages(res) == _passages(base)
     # the speed input status in the replay's bag says so: WARN, with the count
-    inputs = [st for st in _statuses(res) if st.name.endswith(': speed input')]
-    warned = [st for st in inputs if 'time went back 30.0 s (1 time reversal' in st.message]
-    assert warned and all(st.level == Level.WARN.to_bytes(1, 'little') for st in warned)
-    assert {kv.key: kv.value for kv in inputs[-1].values}['time_reversals'] == '1'
+    inputs = [(t, st) for t, st in _statuses(res) if st.name.endswith(': speed input')]
+    t_back = res.time_reversals[0][0]
+    said = [((t - t_back) * 1e-9, st.level) for t, st in inputs
+            if 'time went back 30.0 s (1 time reversal' in st.message]
+    # said at once, a WARN for RECENT_S (10 s), then OK with the count to the end
+    assert said and said[0][0] < 0.1, said[:3]
+    assert {lv for dt, lv in said if dt < 9.9} == {Level.WARN.to_bytes(1, 'little')}
+    assert {lv for dt, lv in said if dt > 10.1} == {Level.OK.to_bytes(1, 'little')}
+    assert {kv.key: kv.value for kv in inputs[-1][1].values}['time_reversals'] == '1'
 
 
 def test_a_speed_topic_turning_string_is_never_read_as_a_speed_and_goes_stale(demo):
