@@ -8,7 +8,7 @@ says which kind of input was wrong; the message says which field and why.
 from __future__ import annotations
 
 __all__ = ['GearModalError', 'SystemMatrixError', 'GearDataError', 'ModelError',
-           'SettingsError', 'BagError', 'ReplayError']
+           'SettingsError', 'BagError', 'ReplayError', 'FleetError']
 
 
 class GearModalError(ValueError):
@@ -39,3 +39,7 @@ class BagError(GearModalError, OSError):
 
 class ReplayError(BagError):
     """A bag cannot be replayed (no usable speed topic, a type mismatch); the message says why."""
+
+
+class FleetError(GearModalError):
+    """A fleet file is invalid; the message names the entry."""

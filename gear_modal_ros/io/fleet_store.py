@@ -38,7 +38,7 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import GearModalError
+from ..errors import FleetError, GearModalError
 from .bag import bag_files
 from .params import load_params_file
 
@@ -54,10 +54,6 @@ _NOT_IN_KEY = {'output_dir', 'mcap_enabled', 'rerun_enabled', 'rerun_connect',
                'rerun_rotate_s', 'mcap_max_bytes', 'mcap_chunk_bytes', 'hardware_id'}
 _KEY_VERSION = 2                # bump when the replay or the tables change meaning
 # 2: bags.rejected, bags.time_reversals, bags.duplicate_of and the rejections table
-
-
-class FleetError(GearModalError):
-    """A fleet file is invalid; the message names the entry."""
 
 
 @dataclass
