@@ -32,6 +32,8 @@ import tempfile
 import urllib.parse
 from pathlib import Path
 
+from .files import _why
+
 __all__ = ['SQLITE_MAGIC', 'Db3Unreadable', 'Db3File']
 
 #: the first 16 bytes of every sqlite3 database file
@@ -45,11 +47,6 @@ _SLACK_NS = 1_000_000_000           # a row's time may stray this far from its n
 
 class Db3Unreadable(Exception):
     """A .db3 file that cannot be read at all; the text is the reason (no file name)."""
-
-
-def _why(exc: BaseException) -> str:
-    text = str(exc)
-    return f'{type(exc).__name__}: {text}' if text else type(exc).__name__
 
 
 def _uri(path: Path, mode: str) -> str:
