@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.rerun_log import rerun_cli as _rerun
+from ..io.rerun import rerun_cli as _rerun
 
 __all__ = ['first_time_ns', 'cut_at', 'compact', 'screenshot', 'main']
 

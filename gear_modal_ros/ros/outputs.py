@@ -381,7 +381,7 @@ def open_outputs(settings: MonitorSettings, node_name: str, run_name: str, first
         errors.append(f'MCAP logging disabled: {exc}')
     try:
         if o.rerun_enabled:
-            from ..io.rerun_log import RerunLogger
+            from ..io.rerun import RerunLogger
             rr = RerunLogger(run_dir / f'{run_name}.rrd', first.zone_map.modes,
                              connect_url=o.rerun_connect or None, rotate_s=o.rerun_rotate_s,
                              flush_timeout_s=0.0 if live else 5.0,

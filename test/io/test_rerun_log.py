@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from gear_modal_ros.core.continuation import ContinuationTracker
-from gear_modal_ros.io.rerun_log import CampbellAxes, RerunLogger
+from gear_modal_ros.io.rerun import CampbellAxes, RerunLogger
 from gear_modal_ros.monitor.levels import START, Level
 from gear_modal_ros.monitor.zone_data import Zone
 
@@ -236,9 +236,9 @@ def test_mesh_frequency_is_rate_limited_in_log_time(tmp_path):
     log = RerunLogger(tmp_path / 'r.rrd', [3], rotate_s=0.0)
     kept = 0
     for i in range(1000):                        # 1 s at 1 kHz
-        before = log._last_ns.get('omega')
+        before = log.rates.last_ns.get('omega')
         log.log_omega(T0 + i * 1_000_000, 900.0)
-        kept += log._last_ns.get('omega') != before
+        kept += log.rates.last_ns.get('omega') != before
     log.close()
     assert kept == 10                            # 10 Hz of log time
     assert log.paths == [tmp_path / 'r.rrd']
@@ -249,7 +249,7 @@ def test_live_parts_are_written_without_footer_and_finished_at_close(tmp_path, z
     """The live logger keeps no chunk manifest in memory (no footer while a part is open:
     the SDK's manifest grows with every chunk); closing a part compacts it and adds the
     footer; a replay's logger writes the footer itself. A part left footerless still loads."""
-    from gear_modal_ros.io.rerun_log import finish_part
+    from gear_modal_ros.io.rerun import finish_part
     log = _record(tmp_path / 'live.rrd', zone_map, bases, seconds=25.0, rotate_s=10.0)
     assert not log.write_footer and log.finish_error == ''
     for p in log.paths:                                   # every part finished, none pending
