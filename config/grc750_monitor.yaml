@@ -4,7 +4,10 @@
 # Every Omega below is the planetary (first) stage's mesh frequency, 99 x the rotor speed;
 # each stage is analysed at its own multiple of it (intermediate 4.733 x, high-speed
 # 18.109 x), and zones, warnings and diagnostics name their stage.
-gear_modal_monitor:
+# "/**": every node that reads this file, in any namespace (-r __ns:=/t1, the launch file's
+# namespace:=t1, one per turbine); a section keyed "gear_modal_monitor" would apply only to
+# /gear_modal_monitor, and the node refuses to start on a file without a section for it.
+/**:
   ros__parameters:
     model_file: "grc750_drivetrain.yaml"  # a bare name: the shipped model
     harmonics: 10

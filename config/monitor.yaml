@@ -1,6 +1,9 @@
 # Parameters of the gear_modal_monitor node (ros__parameters format). Also read by
 # `gear-modal replay --params`. Units are in the names; see `gear_modal_ros/monitor/settings.py`.
-gear_modal_monitor:
+# "/**": every node that reads this file, in any namespace (-r __ns:=/t1, the launch file's
+# namespace:=t1, one per turbine); a section keyed "gear_modal_monitor" would apply only to
+# /gear_modal_monitor, and the node refuses to start on a file without a section for it.
+/**:
   ros__parameters:
     model_file: ""                      # empty: the embedded paper case (config/paper_case.yaml)
     harmonics: 10

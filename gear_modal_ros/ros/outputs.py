@@ -178,11 +178,27 @@ class MonitorOutputs:
                                    self.hardware_id, t_ns)
         if self.extra_statuses is not None:
             diag.status.extend(self.extra_statuses(t_ns))
+        # a live node always says how its logging goes; a replay only when it has a problem
+        status = self.logging_report() if not self._offline else self.logging_status()
+        if status is not None:
+            diag.status.append(self.logging_diagnostic(*status))
+        return diag
+
+    def logging_diagnostic(self, level: Level, message: str):
+        """The ``<node>: logging`` status with the sinks' counts."""
+        return rm.extra_status(f'{self.node_name}: logging', level, message, self.hardware_id,
+                               self._sink_values())
+
+    def logging_report(self) -> tuple[Level, str]:
+        """(level, message) of the storage, OK included: :meth:`logging_status`, else OK with
+        what is written (or that logging is off)."""
         status = self.logging_status()
         if status is not None:
-            diag.status.append(rm.extra_status(f'{self.node_name}: logging', *status,
-                                               self.hardware_id, self._sink_values()))
-        return diag
+            return status
+        names = [s.name for s in self.sinks.values() if s is not None]
+        if not names:
+            return Level.OK, 'not logging (mcap_enabled and rerun_enabled are false)'
+        return Level.OK, 'writing ' + ' and '.join(names)
 
     def logging_status(self) -> tuple[Level, str] | None:
         """(level, message) of the storage: ERROR when a sink failed or is stuck, WARN when
