@@ -1,8 +1,12 @@
 """Launch the gear_modal_monitor node (``ros2 launch gear_modal_ros gear_modal_monitor.launch.py``).
 
 Arguments: ``params_file`` (default: the installed ``config/monitor.yaml``), ``namespace``
-(default: none), ``autostart`` (true: configure and activate at start; false: a managed node for
-a lifecycle manager) and ``log_level``.
+(default: none; one per turbine, e.g. ``namespace:=t1``), ``autostart`` (true: configure and
+activate at start; false: a managed node for a lifecycle manager) and ``log_level``.
+
+The shipped parameter files are keyed ``/**:``, so they apply in any namespace; a file of your
+own must have a section for the node's full name (``/**``, ``/t1/gear_modal_monitor``, ...),
+else the node says so and exits (code 2) instead of running on defaults.
 """
 import os
 

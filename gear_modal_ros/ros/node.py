@@ -75,7 +75,7 @@ from ..monitor.session import TICK_S, BackgroundBuilds, MonitorBuild, MonitorSes
 from ..monitor.settings import BY_NAME, PARAMETERS, MonitorSettings, Setting
 from . import messages as rm
 from .outputs import input_statuses, open_outputs
-from .transitions import TransitionRunner
+from .transitions import LifecycleServices
 
 __all__ = ['GearModalMonitor', 'main', 'run', 'MAX_BACKLOG', 'INPUT_QOS', 'STOP_S']
 
@@ -156,7 +156,9 @@ class GearModalMonitor(LifecycleNode):
         # undeclared names reach our callback, which names them (rclpy's own message is
         # "Invalid access to undeclared parameter(s): []")
         kwargs.setdefault('allow_undeclared_parameters', True)
-        super().__init__('gear_modal_monitor', **kwargs)
+        # the lifecycle services are LifecycleServices' (rclpy's kill the node and drop
+        # requests, see .transitions)
+        super().__init__('gear_modal_monitor', enable_communication_interface=False, **kwargs)
         self._check_params_files(params_files)
         self._declare_parameters()
         self.settings = MonitorSettings.from_flat(
@@ -189,7 +191,7 @@ class GearModalMonitor(LifecycleNode):
         self._mode_names: list[str] = []       # the modes' status names, once published
         self._state = (Level.STALE, 'unconfigured: not monitoring (waiting for configure)')
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.transitions = TransitionRunner(self, self.get_logger().warning)
+        self.transitions = LifecycleServices(self, self.get_logger().warning)
         # /diagnostics in every state; a steady clock: with use_sim_time and no /clock yet
         # a ROS-time timer would never fire
         self._state_timer = self.create_timer(
@@ -278,9 +280,9 @@ class GearModalMonitor(LifecycleNode):
                                            daemon=True)
             self.worker.start()
             topics = ', '.join(s.topic for s in self.session.sources)
-            self._set_state(Level.OK, f'active: monitoring {topics}')
-            with self._settings_lock:
+            with self._settings_lock:               # the state timer sees both or neither
                 self._active = True
+                self._state = (Level.OK, f'active: monitoring {topics}')
                 if self.settings != self.session.settings:
                     self._queue.put(('settings', 0, self.settings))
         self.get_logger().info(f'active: monitoring {topics}')
@@ -289,8 +291,8 @@ class GearModalMonitor(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Pause: no input, no monitoring (the bag and the recording stay open)."""
         with self._lock:
-            self._stop_input()
-            self._set_state(Level.STALE, 'inactive: not monitoring (deactivated)', publish=True)
+            self._stop_input('inactive: not monitoring (deactivated)')
+            self._publish_not_active()
         self.get_logger().info('inactive: monitoring paused')
         return super().on_deactivate(state)
 
@@ -305,9 +307,9 @@ class GearModalMonitor(LifecycleNode):
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop whatever runs and finish the logs."""
         with self._lock:
-            self._stop_input()
+            self._stop_input('finalized: not monitoring (shut down)')
             self._finish_logs(announce=True)
-            self._set_state(Level.STALE, 'finalized: not monitoring (shut down)', publish=True)
+            self._publish_not_active()
         return TransitionCallbackReturn.SUCCESS
 
     def _build_first(self, settings: MonitorSettings) -> MonitorBuild:
@@ -373,11 +375,12 @@ class GearModalMonitor(LifecycleNode):
 
     def _on_state_tick(self):
         """Every ``diagnostics_period_s`` while not active (active: the session publishes)."""
-        if self._active:
-            return
-        progress = self._progress
-        if progress is not None:
-            self._state = (Level.STALE, f'configuring: {progress.text()}')
+        with self._settings_lock:
+            if self._active:
+                return
+            progress = self._progress
+            if progress is not None:
+                self._state = (Level.STALE, f'configuring: {progress.text()}')
         self._publish_not_active()
 
     def _publish_not_active(self):
@@ -459,10 +462,11 @@ class GearModalMonitor(LifecycleNode):
                 session.external_problems.pop(topic, None)
         session.loss_unobservable = several
 
-    def _stop_input(self, worker_timeout_s: float = 5.0):
-        """No more input, ticks or worker (under ``_lock``)."""
+    def _stop_input(self, state: str, worker_timeout_s: float = 5.0):
+        """No more input, ticks or worker (under ``_lock``); ``state`` says why (STALE)."""
         with self._settings_lock:
             self._active = False
+            self._state = (Level.STALE, state)
         for sub in self.subs:
             self.destroy_subscription(sub)
         self.subs = []
@@ -517,7 +521,8 @@ class GearModalMonitor(LifecycleNode):
             self.log_summary = 'logs not finished: the start-up did not stop in time'
             return
         try:
-            self._stop_input(worker_timeout_s=min(0.5, left() - 1.0))
+            self._stop_input('stopping: not monitoring',
+                             worker_timeout_s=min(0.5, left() - 1.0))
             self._finish_logs(timeout_s=min(3.5, max(left(), 0.2)))
         finally:
             self._lock.release()
@@ -677,7 +682,7 @@ class GearModalMonitor(LifecycleNode):
     def close(self):
         """Stop the input, the worker and the builds; finish the bag and the recording."""
         with self._lock:
-            self._stop_input()
+            self._stop_input('closed: not monitoring')
             self._finish_logs()
 
 

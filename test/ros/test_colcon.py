@@ -98,7 +98,7 @@ def test_installed_monitor_node_publishes_diagnostics_elsewhere(install, tmp_pat
     got = []
 
     def on_diag(msg):
-        if any(s.name.endswith(': overall') for s in msg.status):
+        if any(': mode ' in s.name for s in msg.status):
             got.append(msg)             # a mode evaluation (STALE: no speed input here)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))

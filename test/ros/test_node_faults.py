@@ -89,7 +89,8 @@ def test_disk_full_keeps_monitoring(tmp_path):
                 time.sleep(0.01)
                 if t_full is None and os.statvfs(mnt).f_bavail == 0:
                     t_full = time.monotonic()
-                if t_report is None and live.status(': logging')[0] is not None:
+                logging = live.status(': logging')[0]      # always there: OK until a fault
+                if t_report is None and logging is not None and level_of(logging) >= 1:
                     t_report = time.monotonic()
             s, kv = live.status(': logging')
             # the gaps while the input runs and the disk fills (not the start-up's: before the
