@@ -191,7 +191,7 @@ class GearModalMonitor(LifecycleNode):
         self._mode_names: list[str] = []       # the modes' status names, once published
         self._state = (Level.STALE, 'unconfigured: not monitoring (waiting for configure)')
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.transitions = LifecycleServices(self, self.get_logger().warning)
+        self.transitions = LifecycleServices(self, self.get_logger().warning, self.stopping)
         # /diagnostics in every state; a steady clock: with use_sim_time and no /clock yet
         # a ROS-time timer would never fire
         self._state_timer = self.create_timer(
@@ -510,12 +510,14 @@ class GearModalMonitor(LifecycleNode):
         """End for a stop (main thread, not spinning): a running transition gives up, then the
         inputs, the worker and the logs, all by ``deadline`` (``time.monotonic()``)."""
         self.stopping.set()
+        self.log_summary = ''                   # (a cleanup or shutdown said it already)
 
         def left() -> float:
             return deadline - time.monotonic()
-        # a transition gives up at its next check; one stuck in a compile is left behind (it
-        # opens nothing after one), one opening the outputs holds _lock until they are open
-        self.transitions.wait(min(1.5, left() - 2.5))
+        # a transition gives up at its next check (a sweep's next mesh frequency); one in a
+        # compile is left behind (nothing is opened after it: the process ends first), one
+        # opening the outputs holds _lock until they are open
+        self.transitions.wait(min(0.5, left() - 2.5))
         if not self._lock.acquire(timeout=max(left() - 1.0, 0.1)):
             self.unfinished = ['the start-up did not stop in time']
             self.log_summary = 'logs not finished: the start-up did not stop in time'
@@ -664,7 +666,8 @@ class GearModalMonitor(LifecycleNode):
                 else:
                     self._handle(session, *item)
             except Exception as exc:  # noqa: BLE001 - keep monitoring, say what happened
-                self.get_logger().error(f'worker: {type(exc).__name__}: {exc}')
+                if not stop.is_set():             # (stopping: the node may be gone)
+                    self.get_logger().error(f'worker: {type(exc).__name__}: {exc}')
 
     def _handle(self, session: MonitorSession, kind: str, t_ns: int, payload):
         if kind == 'sample':

@@ -70,10 +70,15 @@ class LifecycleServices:
         Made with ``enable_communication_interface=False``.
     log : callable
         ``log(text)`` for refused requests and failed transitions.
+    stopping : threading.Event, optional
+        Set when the process stops: a transition that fails then says nothing (the node may
+        be destroyed under it).
     """
 
-    def __init__(self, node, log: Callable[[str], None]):
-        self.node, self.log = node, log
+    def __init__(self, node, log: Callable[[str], None],
+                 stopping: threading.Event | None = None):
+        self.node, self._log = node, log
+        self._stopping = stopping or threading.Event()
         self._sm = node._state_machine
         self._lock = threading.Lock()            # the running job and its answer
         self._send_lock = threading.Lock()       # one answer at a time on the service
@@ -92,6 +97,10 @@ class LifecycleServices:
                  self._on_available_transitions),
                 (GetAvailableTransitions, '~/get_transition_graph', self._on_graph)):
             node.create_service(srv_type, name, cb, qos_profile=_SERVICE_QOS)
+
+    def log(self, text: str):
+        if not self._stopping.is_set():
+            self._log(text)
 
     @property
     def busy(self) -> bool:

@@ -196,9 +196,13 @@ def test_rrd_verifies_and_has_blueprint_and_entities(finished):
 
 
 def diag_changes(msgs):
-    """(status name, level) at each change, from recorded /diagnostics."""
+    """(status name, level) at each change, from recorded /diagnostics of the monitoring (the
+    live node's arrays while not active, STALE "not monitoring", have no replay counterpart)."""
     last, seq = {}, []
     for _, m in msgs:
+        if any(s.name.endswith(': state') and not s.message.startswith('active')
+               for s in m.status):
+            continue
         for s in m.status:
             if 'mode' not in s.name and 'overall' not in s.name:
                 continue

@@ -299,15 +299,8 @@ def _keyed(tmp_path, key, name='keyed.yaml'):
 def test_shipped_parameter_files_apply_in_any_namespace(tmp_path):
     """config/*monitor*.yaml apply to the node in a namespace (as the launch file's
     namespace:=t1 or -r __ns:=/t1 runs it) and still read for gear-modal replay."""
-    from gear_modal_ros.io.params import load_params_file, node_sections, section_applies
-    files = sorted(CONFIG.glob('*monitor*.yaml'))
-    assert files
-    for f in files:
-        keys = [k for k, _ in node_sections(f)]
-        for fqn in ('/gear_modal_monitor', '/t1/gear_modal_monitor', '/a/b/gear_modal_monitor'):
-            assert any(section_applies(k, fqn) for k in keys), (f.name, keys, fqn)
-        assert load_params_file(f).outputs.hardware_id == \
-            load_params_file(f, namespace='/t1').outputs.hardware_id
+    from gear_modal_ros.io.params import load_params_file
+    want = load_params_file(CONFIG / 'monitor.yaml').outputs.hardware_id
     # a real node in /t1 on config/monitor.yaml (small overrides: a quick zone map) gets the
     # file's hardware_id, not the default
     small = ['-p', 'harmonics:=3', '-p', 'zone_min_rad_s:=450.0', '-p', 'zone_max_rad_s:=700.0',
@@ -315,7 +308,6 @@ def test_shipped_parameter_files_apply_in_any_namespace(tmp_path):
              '-p', f'output_dir:={tmp_path / "out"}', '-p', f'zone_cache_dir:={tmp_path / "c"}']
     node = _Node(tmp_path, ['--ros-args', '--params-file', str(CONFIG / 'monitor.yaml'),
                             '-r', '__ns:=/t1', *small], 49)
-    want = load_params_file(CONFIG / 'monitor.yaml').outputs.hardware_id
     try:
         got = node.wait_for(lambda m: any(s.name == 'gear_modal_monitor: overall'
                                           and s.hardware_id == want for s in m.status))
@@ -323,6 +315,15 @@ def test_shipped_parameter_files_apply_in_any_namespace(tmp_path):
         log = node.close()
     assert got, ({s.hardware_id for m in node.diags for s in m.status}, log[-2000:])
     assert node.proc.returncode == 0, log[-2000:]
+    from gear_modal_ros.io.params import node_sections, section_applies
+    files = sorted(CONFIG.glob('*monitor*.yaml'))
+    assert len(files) >= 2
+    for f in files:
+        keys = [k for k, _ in node_sections(f)]
+        for fqn in ('/gear_modal_monitor', '/t1/gear_modal_monitor', '/a/b/gear_modal_monitor'):
+            assert any(section_applies(k, fqn) for k in keys), (f.name, keys, fqn)
+        assert load_params_file(f).outputs.hardware_id == \
+            load_params_file(f, namespace='/t1').outputs.hardware_id
 
 
 def test_a_parameter_file_without_a_section_for_the_node_is_refused(tmp_path):
