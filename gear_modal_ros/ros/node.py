@@ -596,6 +596,9 @@ class GearModalMonitor(LifecycleNode):
             if self._reverting:
                 self.settings = cand                 # back to the values in service
                 return SetParametersResult(successful=True)
+            if mine and self._state_machine.current_state[1] == 'finalized':
+                raise SettingsError('the node is finalized (shut down): no setting takes '
+                                    'effect any more')
             model = session.model if session is not None else None
             if cand.model_file != self.settings.model_file:
                 self._check_model_dir(cand.model_file)
@@ -828,7 +831,13 @@ def run(argv) -> int:
 
 def main(args=None):
     """Entry point of ``gear_modal_monitor`` (and ``gear-modal monitor``): :func:`run`, then
-    the process ends at once with its code (see :func:`_end_process`)."""
+    the process ends at once with its code (see :func:`_end_process`); it does not return.
+
+    Parameters
+    ----------
+    args : list of str or None
+        The command line (``argv[0]`` the program); None: ``sys.argv``.
+    """
     # `kill -USR1 <pid>` prints every thread's stack: a hung node can be diagnosed in place
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     _end_process(run(list(sys.argv if args is None else args)))

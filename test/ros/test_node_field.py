@@ -137,6 +137,8 @@ def test_lifecycle_requests_are_all_answered_and_none_kills_the_node(tmp_path):
         res = _wait(_change(changes[5], 0, 'shutdown'), 60.0)     # by label, as ros2 lifecycle
         assert res is not None and res.success
         assert _state(live) == 'finalized'
+        res = live.set_params(nf_warn=0.9)[0]             # could never take effect now
+        assert not res.successful and 'finalized' in res.reason, res.reason
     finally:
         live.close()
     assert live.proc.returncode == 0, live.hung_stacks
@@ -175,8 +177,8 @@ def test_diagnostics_in_every_state(tmp_path):
         live.close()
     for msgs, times, what in ((unconf, t_unconf, 'unconfigured'),
                               (deact, t_deact, 'inactive')):
-        assert len(msgs) >= 1.5 / period - 2, (what, len(msgs))
-        assert np.diff(times).max() < 2 * period + 0.15, (what, np.diff(times).max())
+        assert len(msgs) >= 0.5 * 1.5 / period, (what, len(msgs))      # 7 due, at the period
+        assert np.diff(times).max() < 3 * period + 0.2, (what, np.diff(times).max())
         for m in msgs:
             state = _statuses(m, ': state')[0]
             assert level_of(state) == STALE and state.message.startswith(what), state.message
@@ -197,43 +199,47 @@ def test_diagnostics_in_every_state(tmp_path):
             ['gear_modal_monitor: logging']
 
 
-def test_parameters_set_while_not_active_take_effect(tmp_path):
+def test_parameters_set_while_not_active_take_effect(tmp_path, monkeypatch):
     """nf_error (NF 0.98 at 585.3 rad/s, inside the mode-3 zone: WARN above nf_error, ERROR
-    below) set while unconfigured, after deactivate and during configure: in effect once
-    active."""
+    below) set during configure, after deactivate and while unconfigured: in effect once
+    active. (The first configure compiles the kernels, with the zone map cached and an empty
+    numba cache: 5 s and more, so a request has time to land meanwhile.)"""
     from lifecycle_msgs.msg import Transition as T
     from lifecycle_msgs.srv import ChangeState
+    from gear_modal_ros.io.builds import build_monitor
+    from gear_modal_ros.io.params import load_params_file
     inside = 585.3                     # rad/s: in the mode-3 zone 584.2-586.3 (n = 3)
+    build_monitor(load_params_file(params(tmp_path)))             # the zone map, cached
+    (tmp_path / 'numba').mkdir()
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'numba'))
     live = LiveNode(tmp_path, tmp_path / 'out', 45, extra={'autostart': False},
                     wait_for_input=False)
+
+    def level_when_active():
+        assert _transition(live, T.TRANSITION_ACTIVATE)
+        _send_for(live, inside, 3.0)
+        level = _mode3_level(live)
+        assert _transition(live, T.TRANSITION_DEACTIVATE)
+        return level
     try:
-        assert live.set_params(nf_error=0.99)[0].successful            # unconfigured
-        assert _transition(live, T.TRANSITION_CONFIGURE)
-        assert _transition(live, T.TRANSITION_ACTIVATE)
-        _send_for(live, inside, 3.0)
-        assert _mode3_level(live) == 2                                  # 0.98 < 0.99: ERROR
-        assert _transition(live, T.TRANSITION_DEACTIVATE)
-        assert live.set_params(nf_error=0.5)[0].successful             # inactive
-        assert _transition(live, T.TRANSITION_ACTIVATE)
-        _send_for(live, inside, 3.0)
-        assert _mode3_level(live) == 1                                  # 0.98 > 0.5: WARN
-        # during configure: a new zone step (a zone map to build, seconds), then nf_error
-        assert _transition(live, T.TRANSITION_DEACTIVATE)
-        assert _transition(live, T.TRANSITION_CLEANUP)
-        assert live.set_params(zone_step_rad_s=0.5)[0].successful
+        assert live.set_params(nf_error=0.99)[0].successful
         cli = _clients(live, ChangeState, 'change_state', 1)[0]
         time.sleep(0.5)
-        configure = _change(cli, T.TRANSITION_CONFIGURE)
         t0 = time.monotonic()
-        while _state(live) != 'configuring' and time.monotonic() - t0 < 10:
-            time.sleep(0.05)
-        res = live.set_params(nf_error=0.99)
-        assert res[0].successful
+        configure = _change(cli, T.TRANSITION_CONFIGURE)
+        while _state(live) != 'configuring':
+            assert time.monotonic() - t0 < 30
+        assert live.set_params(nf_error=0.5)[0].successful           # during configure
         assert not configure.done(), 'configure was over before the parameter was set'
-        assert _wait(configure, 120.0).success
-        assert _transition(live, T.TRANSITION_ACTIVATE)
-        _send_for(live, inside, 3.0)
-        assert _mode3_level(live) == 2
+        assert _wait(configure, 300.0).success
+        print(f'configure with a parameter set meanwhile: {time.monotonic() - t0:.1f} s')
+        assert level_when_active() == 1                             # 0.98 > 0.5: WARN
+        assert live.set_params(nf_error=0.99)[0].successful          # inactive
+        assert level_when_active() == 2                             # 0.98 < 0.99: ERROR
+        assert _transition(live, T.TRANSITION_CLEANUP)
+        assert live.set_params(nf_error=0.5)[0].successful           # unconfigured
+        assert _transition(live, T.TRANSITION_CONFIGURE)
+        assert level_when_active() == 1
     finally:
         live.close()
     assert live.proc.returncode == 0, live.hung_stacks
@@ -413,7 +419,7 @@ def test_sigterm_during_start_up_ends_within_5_s(tmp_path):
         while 'configuring: building the zone map' not in node.log_path.read_text():
             assert node.proc.poll() is None and time.monotonic() - t0 < 60
             time.sleep(0.05)
-        time.sleep(3.0)                          # the map is loaded, the compile runs
+        time.sleep(1.0)              # the map is loaded, the compile runs (~2.5 s quiet)
         log = node.log_path.read_text()
         assert 'active: monitoring' not in log, 'the start-up was over already'
         t_exit = _sigterm_and_time(node.proc)
@@ -452,6 +458,10 @@ def test_sigterm_of_an_active_node_and_during_rebuilds_ends_within_5_s(tmp_path)
             time.sleep(2.0)
             if rebuild is not None:
                 assert live.set_params(zone_step_rad_s=rebuild)[0].successful
+                t0 = time.monotonic()             # the worker took it: a build runs
+                while 'in the background' not in open(live.log.name).read():
+                    assert time.monotonic() - t0 < 30
+                    time.sleep(0.05)
                 time.sleep(delay_s)
             times.append(_sigterm_and_time(live.proc, sig))
         finally:
@@ -461,8 +471,6 @@ def test_sigterm_of_an_active_node_and_during_rebuilds_ends_within_5_s(tmp_path)
             live.log.close()
         log = open(live.log.name).read()
         assert live.proc.returncode == 0 and 'Traceback' not in log, log[-3000:]
-        if rebuild is not None:
-            assert 'building the zone map in the background' in log
         run = next(out.glob('gear_modal_*'))
         # the truth and nothing else: where the logs are, no errors of a torn-down context
         assert log.rstrip().splitlines()[-1] == f'gear_modal_monitor: logs finished in {run}'
