@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ..errors import SettingsError
 from ..model.yaml_limits import load_yaml
-from ..monitor.settings import GROUP_OF, MonitorSettings
+from ..monitor.settings import GROUP_OF, ROS_OWN_PARAMETERS, MonitorSettings
 
 __all__ = ['load_params_file', 'load_settings', 'node_sections', 'section_applies',
            'params_files_in']
@@ -40,6 +40,7 @@ def _read_yaml(path, aliases: bool = True) -> tuple[Path, object]:
 
 
 def _settings(p: Path, values: dict) -> MonitorSettings:
+    values = {k: v for k, v in values.items() if k not in ROS_OWN_PARAMETERS}
     try:
         return MonitorSettings.from_flat(values)
     except SettingsError as exc:

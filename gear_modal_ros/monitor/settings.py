@@ -24,8 +24,13 @@ from ..units import SPEED_UNITS
 from .sources import SPEED_TYPES, TORQUE_TYPES, SpeedSource, topic_name_problem
 from .trend import TREND_PAIRS
 
-__all__ = ['Setting', 'setting', 'ZoneSettings', 'PredictionSettings', 'InputSettings',
+__all__ = ['ROS_OWN_PARAMETERS', 'Setting', 'setting', 'ZoneSettings', 'PredictionSettings', 'InputSettings',
            'SessionSettings', 'OutputSettings', 'MonitorSettings', 'PARAMETERS', 'BY_NAME']
+
+
+#: parameters every rclpy node has (not settings of the monitor): a params file may set them for
+#: the node; the replay and the settings ignore them
+ROS_OWN_PARAMETERS = ('use_sim_time',)
 
 
 @dataclass(frozen=True)

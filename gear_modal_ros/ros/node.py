@@ -65,14 +65,15 @@ from rclpy.signals import SignalHandlerOptions
 from threadpoolctl import threadpool_limits
 
 from ..errors import GearModalError, SettingsError
-from ..io.builds import build_monitor
+from ..io.builds import allowed_model_dirs, build_monitor, confined_build
 from ..io.params import node_sections, params_files_in, section_applies
 from ..io.resources import resolve_model_path
 from ..model.loader import load_model
 from ..monitor.decision import load_kernels
 from ..monitor.levels import Level
 from ..monitor.session import TICK_S, BackgroundBuilds, MonitorBuild, MonitorSession
-from ..monitor.settings import BY_NAME, PARAMETERS, MonitorSettings, Setting
+from ..monitor.settings import (BY_NAME, PARAMETERS, ROS_OWN_PARAMETERS, MonitorSettings,
+                                Setting)
 from . import messages as rm
 from .outputs import input_statuses, open_outputs
 from .transitions import LifecycleServices
@@ -212,7 +213,7 @@ class GearModalMonitor(LifecycleNode):
         """Declare every setting; a params file (``--ros-args --params-file``) with an unknown
         key or a value of the wrong type is a configuration error naming it."""
         from rclpy.exceptions import ParameterException
-        known = {s.name for s in PARAMETERS} | {'use_sim_time'}
+        known = {s.name for s in PARAMETERS} | set(ROS_OWN_PARAMETERS)
         unknown = sorted(set(self._parameter_overrides) - known)
         if unknown:
             raise SettingsError(f'unknown parameter(s) {", ".join(unknown)} (see '
@@ -345,7 +346,8 @@ class GearModalMonitor(LifecycleNode):
         for e in self.out.log_errors:
             self.get_logger().error(e)
         self.get_logger().info(f'logging to {self.run_dir}')
-        self.session = MonitorSession(first, build_monitor, self.out, BackgroundBuilds())
+        # a model file reloaded at run time is confined to model_dirs with every file it names
+        self.session = MonitorSession(first, confined_build, self.out, BackgroundBuilds())
         inputs = input_statuses(self.out, self.session)
         self.out.extra_statuses = lambda t_ns: [self._state_status()] + inputs(t_ns)
         self.out.rejected = self._revert_parameters
@@ -591,7 +593,7 @@ class GearModalMonitor(LifecycleNode):
     def _on_set_parameters(self, params):
         session = self.session
         try:
-            mine = {p.name: p.value for p in params if p.name != 'use_sim_time'}  # rclpy's own
+            mine = {p.name: p.value for p in params if p.name not in ROS_OWN_PARAMETERS}
             cand = MonitorSettings.from_flat(mine, self.settings)
             if self._reverting:
                 self.settings = cand                 # back to the values in service
@@ -600,10 +602,13 @@ class GearModalMonitor(LifecycleNode):
                 raise SettingsError('the node is finalized (shut down): no setting takes '
                                     'effect any more')
             model = session.model if session is not None else None
+            dirs = None
             if cand.model_file != self.settings.model_file:
                 self._check_model_dir(cand.model_file)
+                dirs = allowed_model_dirs(self.settings)    # the tables it names too
             if cand.model_file != self.settings.model_file or model is None:
-                model = load_model(resolve_model_path(cand.model_file))  # a bad file: now
+                # a bad file is refused now, an outside table before it is opened
+                model = load_model(resolve_model_path(cand.model_file), allowed_dirs=dirs)
             cand.zones.resolved(model.operating_range_rad_s)   # the zone range fits it
         except GearModalError as exc:
             return SetParametersResult(successful=False, reason=str(exc))

@@ -140,6 +140,14 @@ def test_run_time_model_files_are_confined_to_model_dirs(tmp_path):
         assert 'root:x:' not in res[0].reason                     # nothing of the file echoed
         res = live.set_params(model_file=str(models / '..' / '..' / 'x.yaml'))
         assert not res[0].successful and 'outside model_dirs' in res[0].reason
+        # a model inside whose stiffness table lies outside: refused before it is opened
+        data = yaml.safe_load(inside.read_text())
+        data['meshes'][0]['stiffness'] = {'kind': 'table', 'file': '../../../../etc/passwd'}
+        escaping = models / 'escaping.yaml'
+        escaping.write_text(yaml.safe_dump(data))
+        res = live.set_params(model_file=str(escaping))
+        assert not res[0].successful and 'outside the allowed directories' in res[0].reason
+        assert 'meshes[0].stiffness.file' in res[0].reason and 'root:x:' not in res[0].reason
         res = live.set_params(model_file=str(inside))
         assert res[0].successful, res[0].reason
     finally:
