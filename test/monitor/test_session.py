@@ -199,13 +199,7 @@ def test_thresholds_apply_at_once_even_when_the_map_is_rebuilt(paper_model):
 
 
 def test_a_silent_secondary_source_is_its_own_warning(paper_model):
-    settings = SETTINGS.replace(speed_topics=['/a', '/gen/joint_states'],
-                                speed_units=['rad/s', 'rad/s'],
-                                speed_ratios=[1.0 / 95.0, 1.0 / 95.0],
-                                speed_types=['std_msgs/msg/Float64'] * 2,
-                                speed_joint_names=['', ''])
-    s = MonitorSession(MonitorBuild(paper_model, synthetic_map(), settings),
-                       Builder(paper_model), Sink())
+    s, _ = _two_sources(paper_model)
     feed(s, 0.0, 10)                                      # only the primary speaks
     level, msg, _ = s.input_status(int(0.5e9))
     assert level == Level.OK                              # within stale_s (1 s)
