@@ -40,7 +40,8 @@ def test_bad_samples_params_and_unwritable_logs(tmp_path):
         assert int(kv['rejected_not_finite']) == 2 and int(kv['rejected_negative']) == 1
         assert int(kv['rejected_above_maximum']) == 2
         assert kv['last_rejected_reason'] == 'above maximum'
-        assert 'speed samples rejected' in s.message and level_of(s) == 1
+        assert ('5 input messages not used (above maximum 2, not finite 2, negative 1'
+                in s.message and level_of(s) == 1), s.message
         s3, kv3 = live.status('mode 3 (399 Hz)')
         assert level_of(s3) == 0 and abs(float(kv3['omega_rad_s']) - 600.0) < 1e-6
         # logging could not start: reported, monitoring goes on
