@@ -130,4 +130,9 @@ def onset_damping_scale(growth, floor: float, hi: float = 1.0) -> float:
         return 0.0
     if g1 >= 0:
         return hi
-    return float(brentq(lambda s: growth(s) - floor, 0.0, hi, xtol=1e-6, rtol=1e-8))
+    # the ends as judged above: near the noise floor a growth evaluated again can land on
+    # the other side (the monodromy's eigenvalues carry rounding noise), and brentq would
+    # then find no sign change (seen: 5-7 in 40 builds of the damped Mathieu map)
+    ends = {0.0: g0, float(hi): g1}
+    return float(brentq(lambda s: ends[s] if s in ends else growth(s) - floor, 0.0, hi,
+                        xtol=1e-6, rtol=1e-8))

@@ -220,3 +220,18 @@ def test_meissner_file_gives_the_exact_multipliers_and_tongue():
     assert len(inst) == 1
     assert abs(inst[0].omega_lo_rad_s - lo) < 1e-4 * lo
     assert abs(inst[0].omega_hi_rad_s - hi) < 1e-4 * hi
+
+
+def test_onset_scale_keeps_the_ends_it_judged():
+    """A growth rate with rounding noise near the floor (each call a little different) gives
+    a root, never brentq's "no sign change": the ends are evaluated once."""
+    from gear_modal_ros.core.stability import onset_damping_scale
+    calls = {0.0: 0, 1.0: 0}
+
+    def growth(s):                      # decreasing; the ends drift across the floor
+        if s in calls:
+            calls[s] += 1
+            return (1e-9 if calls[s] == 1 else -1e-9) if s == 0.0 else -1.0
+        return 1e-9 - 2e-9 * s
+    s = onset_damping_scale(growth, 0.0)
+    assert 0.0 < s < 1.0 and calls == {0.0: 1, 1.0: 1}
