@@ -188,3 +188,21 @@ def test_functions_fit_on_a_screen():
                 long.append(f'{path.relative_to(PKG.parent)}:{node.lineno}: {node.name} '
                             f'({lines} lines)')
     assert not long, '\n'.join(long)
+
+
+def test_the_package_docstring_lists_every_module():
+    """The architecture list in ``gear_modal_ros/__init__.py`` names every module (and only
+    modules that exist): a new module must say there what it holds."""
+    import re
+    doc = ast.get_docstring(ast.parse((PKG / '__init__.py').read_text()))
+    doc = doc[doc.index('Every module, by layer'):]
+    listed = set(re.findall(r'^    ([a-z_0-9]+(?:/[a-z_0-9]+)*/?) ', doc, flags=re.M))
+    want = set()
+    for name, path in MODULES.items():
+        parts = name.split('.')[1:]
+        if not parts or parts == ['__main__'] or (path.name == '__init__.py'
+                                                   and len(parts) == 1):
+            continue
+        want.add('/'.join(parts) + ('/' if path.name == '__init__.py' else ''))
+    assert want - listed == set(), f'not in the package docstring: {sorted(want - listed)}'
+    assert listed - want == set(), f'listed but no such module: {sorted(listed - want)}'
