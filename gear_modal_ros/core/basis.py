@@ -530,11 +530,6 @@ class BasisSolution:
         return harmonic_indices(self.n)
 
     @property
-    def mode_numbers(self) -> np.ndarray:
-        """1-based mode numbers (Table 2 numbering)."""
-        return np.arange(1, self.n_modes + 1)
-
-    @property
     def rigid_modes(self) -> np.ndarray:
         """Indices of the rigid-body modes."""
         return np.arange(2 * len(self.jordan))       # the rigid chains come first

@@ -183,11 +183,6 @@ class PairGeometry:
         """Transverse contact ratio eps_alpha = g_alpha / p_b."""
         return self.path_of_contact_mm / self.base_pitch_mm
 
-    @property
-    def gear_ratio(self) -> float:
-        """z_wheel / z_pinion."""
-        return self.pair.wheel.teeth / self.pair.pinion.teeth
-
     def contact_radii_mm(self, s_mm):
         """Radii of the contact point on pinion and wheel at path position s (0 = point A)."""
         s = np.asarray(s_mm, dtype=float)

@@ -17,12 +17,6 @@ class Level(IntEnum):
     ERROR = 2
     STALE = 3
 
-    @property
-    def text_level(self) -> str:
-        """The Rerun TextLog level of this state."""
-        return {Level.OK: 'INFO', Level.WARN: 'WARN', Level.ERROR: 'ERROR',
-                Level.STALE: 'WARN'}[self]
-
 
 def level_name(level: int) -> str:
     """Name of a level value; ``START`` for :data:`START`, the number for anything else."""
