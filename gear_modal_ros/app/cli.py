@@ -695,24 +695,27 @@ def _validate_frequencies(red, sysm, rows):
     for j, (pf, ef) in enumerate(zip(V.PAPER['table2_hz'], f)):
         if j % 2 == 0:
             _row(rows, f'Table 2, modes {j + 1}-{j + 2} [Hz]', f'{pf:.0f}', f'{ef:.2f}',
-                 abs(pf - ef) <= 0.5)
+                 abs(pf - ef) <= V.TOLERANCES['table2_hz'])
     ns = list(range(1, 21))
     change, naive = V.fundamental_change(red, ns)
     worst = np.abs(change).max()
-    _row(rows, 'Fig. 10, max change n=1..20 [%]', '< 0.16', f'{worst:.3f}', worst < 0.16)
+    top, tol = V.PAPER['fig10_max_change_pct'], V.TOLERANCES
+    _row(rows, 'Fig. 10, max change n=1..20 [%]', f'< {top:g}', f'{worst:.3f}', worst < top)
     ref = np.sort(f[2:])
-    bad_naive = [n for n, fr in zip(ns, naive) if np.max(np.abs(fr - ref) / ref) > 0.01]
+    bad_naive = [n for n, fr in zip(ns, naive)
+                 if np.max(np.abs(fr - ref) / ref) > tol['naive_pick_rel']]
     _row(rows, '  naive centroid pick wrong at n', '(n = 15)',
          ','.join(map(str, bad_naive)) or 'none', True)
     ns9 = [1, 5, 10, 15, 18]
     d9, span = V.fig9a(sysm, ns9)
     for n, d in zip(ns9, d9):
         _row(rows, f'Fig. 9a, max|dq3| n={n} [rad]', '~1e-5 for n>=15' if n >= 15 else 'large',
-             f'{d:.2e}', True if n < 15 else d < 5e-5)
+             f'{d:.2e}', True if n < 15 else d < tol['fig9a_converged_rad'])
     _row(rows, 'Fig. 9a, q3 span in window [rad]', '~5e-4', f'{span:.2e}', True)
     for n, e in zip([10, 20, 30], V.floquet_errors(red, [10, 20, 30])):
         _row(rows, f'Floquet |dmu|/|mu| n={n} (399/585/3216)', '(exact monodromy)',
-             f'{e[0]:.1e}/{e[2]:.1e}/{e[4]:.1e}', e[0] < 5e-4 and e[2] < 5e-4 and e[4] < 3e-3)
+             f'{e[0]:.1e}/{e[2]:.1e}/{e[4]:.1e}', max(e[0], e[2]) < tol['floquet_low_rel']
+             and e[4] < tol['floquet_high_rel'])
     for n, (est, act) in zip([10, 20], V.error_estimates(red, [10, 20])):
         _row(rows, f'error estimate n={n} [1/s] (399/585/3216)',
              '/'.join(f'{a:.2g}' for a in act) + ' (Floquet)',

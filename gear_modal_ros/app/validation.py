@@ -21,6 +21,15 @@ PAPER = {
     'fig9_window_s': (0.1, 0.11),
 }
 
+#: what the reproduction must meet, one definition for ``gear-modal validate`` and the tests
+TOLERANCES = {
+    'table2_hz': 0.5,                # each Table 2 frequency within this [Hz]
+    'naive_pick_rel': 0.01,          # a naive basis pick off by more than this is wrong
+    'fig9a_converged_rad': 5e-5,     # modal solution vs integration at n >= 15 [rad]
+    'floquet_low_rel': 5e-4,         # Hill vs exact multipliers, 399 and 585 Hz pairs
+    'floquet_high_rel': 3e-3,        # ... the 3216 Hz pair
+}
+
 
 def table2(reduction) -> np.ndarray:
     """Natural frequencies |lambda| / 2 pi (Hz) at n = 0, Table 2 order."""

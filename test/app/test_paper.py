@@ -8,27 +8,28 @@ from gear_modal_ros.app import validation as V
 def test_fig10_fundamental_frequencies_and_naive_trap(paper_reduction):
     ns = list(range(1, 21))
     change, naive = V.fundamental_change(paper_reduction, ns)
-    assert np.abs(change).max() < 0.16                       # per cent, every n in 1..20
+    assert np.abs(change).max() < V.PAPER['fig10_max_change_pct']   # %, every n in 1..20
     assert np.abs(change).max() > 1e-3                        # the time variation is felt
     f0 = np.sort(V.table2(paper_reduction)[2:])
     naive_err = np.max(np.abs(naive - f0) / f0, axis=1)
-    assert naive_err[ns.index(15)] > 0.01                     # the naive pick fails at n = 15
-    assert naive_err[ns.index(10)] < 0.01                     # ... but not everywhere
+    tol = V.TOLERANCES['naive_pick_rel']
+    assert naive_err[ns.index(15)] > tol                      # the naive pick fails at n = 15
+    assert naive_err[ns.index(10)] < tol                      # ... but not everywhere
 
 
 def test_floquet_multipliers_match_exact_monodromy(paper_reduction):
     ns = list(range(10, 31))
     err = V.floquet_errors(paper_reduction, ns)               # (n, [3,4,5,6,7,8])
-    assert err[:, 0:4].max() < 5e-4                           # 399 and 585 Hz pairs, n = 10..30
-    assert err[-1, 0:4].max() < 2e-5                          # ... at n = 30
-    assert err[:, 4:6].max() < 3e-3                           # 3216 Hz pair, n = 10..30
+    assert err[:, 0:4].max() < V.TOLERANCES['floquet_low_rel']   # 399, 585 Hz, n = 10..30
+    assert err[-1, 0:4].max() < 2e-5                          # ... at n = 30 (tighter here)
+    assert err[:, 4:6].max() < V.TOLERANCES['floquet_high_rel']  # 3216 Hz pair
 
 
 def test_fig9a_modal_solution_converges_to_integration(paper_system):
     d, span = V.fig9a(paper_system, [1, 18])
     assert 3e-4 < span < 8e-4                                 # q3 spans about 5e-4 rad
     assert d[0] / d[1] >= 5
-    assert d[1] < 5e-5
+    assert d[1] < V.TOLERANCES['fig9a_converged_rad']
 
 
 @pytest.mark.parametrize('n', [2, 3, 5, 10])
