@@ -75,7 +75,7 @@ from ..monitor.session import TICK_S, BackgroundBuilds, MonitorBuild, MonitorSes
 from ..monitor.settings import (BY_NAME, PARAMETERS, ROS_OWN_PARAMETERS, MonitorSettings,
                                 Setting)
 from . import messages as rm
-from .outputs import input_statuses, open_outputs
+from .outputs import OUTPUT_TOPICS, input_statuses, open_outputs
 from .transitions import LifecycleServices
 
 __all__ = ['GearModalMonitor', 'main', 'run', 'MAX_BACKLOG', 'INPUT_QOS', 'STOP_S']
@@ -231,12 +231,7 @@ class GearModalMonitor(LifecycleNode):
     def _create_publishers(self):
         # plain publishers: the node says "configuring" and "inactive" on /diagnostics too
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        topics = {'diagnostics': (rm.DiagnosticArray, '/diagnostics'),
-                  'warnings': (rm.DiagnosticArray, '~/resonance_warnings'),
-                  'eigenvalues': (rm.Float64MultiArray, '~/basis_eigenvalues'),
-                  'nf': (rm.Float64MultiArray, '~/normalization_factors'),
-                  'mesh': (rm.Float64, '~/mesh_frequency'),
-                  'cross_nf': (rm.Float64MultiArray, '~/cross_stage_nf')}
+        topics = {k: (rm.message_class(ty), name) for k, (name, ty) in OUTPUT_TOPICS.items()}
         # no QoS event handlers: rclpy's defaults (an "incompatible QoS" log line) are two
         # waitables per publisher that the executor walks in Python for every input sample;
         # at 1 kHz they took a quarter of the GIL from the worker (measured with py-spy)

@@ -24,11 +24,21 @@ from ..monitor.settings import MonitorSettings
 from ..units import rpm_per_mesh_rad_s
 from . import messages as rm
 
-__all__ = ['MonitorOutputs', 'open_outputs', 'input_statuses', 'log_build']
+__all__ = ['OUTPUT_TOPICS', 'MonitorOutputs', 'open_outputs', 'input_statuses', 'log_build']
 
 DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 FLOAT_TYPE = 'std_msgs/msg/Float64'
+#: the monitor's output topics, one definition for the node's publishers and the bag's
+#: channels: key -> (name, ROS type); ``~`` is the node's own namespace and name
+OUTPUT_TOPICS = {
+    'diagnostics': ('/diagnostics', DIAG_TYPE),
+    'warnings': ('~/resonance_warnings', DIAG_TYPE),
+    'eigenvalues': ('~/basis_eigenvalues', ARRAY_TYPE),
+    'nf': ('~/normalization_factors', ARRAY_TYPE),
+    'mesh': ('~/mesh_frequency', FLOAT_TYPE),
+    'cross_nf': ('~/cross_stage_nf', ARRAY_TYPE),
+}
 
 
 #: messages per hand-over to the bag writer offline (the live node writes each at once)
@@ -85,14 +95,8 @@ class MonitorOutputs:
         self.period_ns = int(diagnostics_period_s * 1e9)
         self.publish, self.log = publish, log
         base = f'{namespace.rstrip("/")}/{node_name}'
-        self.topics = {
-            'diagnostics': ('/diagnostics', DIAG_TYPE, True),
-            'warnings': (f'{base}/resonance_warnings', DIAG_TYPE, True),
-            'eigenvalues': (f'{base}/basis_eigenvalues', ARRAY_TYPE, True),
-            'nf': (f'{base}/normalization_factors', ARRAY_TYPE, True),
-            'mesh': (f'{base}/mesh_frequency', FLOAT_TYPE, True),
-            'cross_nf': (f'{base}/cross_stage_nf', ARRAY_TYPE, True),
-        }
+        self.topics = {k: (name.replace('~', base, 1), ty, True)      # reliable, all
+                       for k, (name, ty) in OUTPUT_TOPICS.items()}
         self._last_diag_ns: int | None = None
         self._t_ns = 0                  # newest sample time seen: dates session events
         self.log_errors: list[str] = []
