@@ -580,23 +580,25 @@ class MonitorSession:
         if self.stale_due(t_ns):
             self._evaluate(t_ns)
 
-    def feed_torque(self, t_ns: int, value: float) -> None:
-        """A measured torque; times ``torque_ratio`` it is the pinion torque [N m]. A load
-        that moved by more than ``torque_rebuild_fraction`` starts a stiffness rebuild."""
+    def feed_torque(self, t_ns: int, value: float) -> float | None:
+        """A measured torque; times ``torque_ratio`` it is the pinion torque [N m], returned
+        (None if it is not finite: counted). A load that moved by more than
+        ``torque_rebuild_fraction`` starts a stiffness rebuild."""
         self.poll()
         torque = float(value) * self.settings.inputs.torque_ratio
         if not math.isfinite(torque):
             self.torque['rejected'] += 1
-            return
+            return None
         self.torque['last_N_m'] = torque
         if self.building:
-            return                                  # judged again after the swap
+            return torque                           # judged again after the swap
         target = self.pipe.torque_change(torque)
         if target is not None:
             ref = self.model.pinion_torque_N_m
             self.sink.on_event('info', f'load moved to {target:.1f} N m (model at {ref:.1f} '
                                'N m): rebuilding the stiffness and the zone map')
             self._request(_Request(self.settings, torque_N_m=target, reason='load'))
+        return torque
 
     def _evaluate(self, t_ns: int):
         step = self.pipe.evaluate(t_ns * 1e-9)

@@ -538,10 +538,7 @@ class GearModalMonitor(LifecycleNode):
         src = session.sources[i]
         out.log_input(src.topic, src.msg_type, data, t_ns)
         self._count_gaps(session, src.topic, info, t_ns)
-        try:
-            value = rm.extract_speed(src, deserialize_message(data, cls))
-        except Exception:  # noqa: BLE001 - a malformed message is counted, never fatal
-            value = None
+        value = rm.decode_speed(src, data, cls)        # the replay's decoding: one definition
         if value is None:
             session.count('undecodable')
             return

@@ -359,9 +359,9 @@ def _feed_torque(session: MonitorSession, out: _ReplayOutputs, m):
     if value is None:
         session.count('torque undecodable', t_s=t_s)
         return
-    session.feed_torque(m.log_time_ns, value)
-    if out.observer is not None:
-        out.observer.on_torque(t_s, value * session.settings.inputs.torque_ratio)
+    torque = session.feed_torque(m.log_time_ns, value)      # the pinion torque, or None
+    if out.observer is not None and torque is not None:
+        out.observer.on_torque(t_s, torque)
 
 
 def _decode(m, cls, value_of):
