@@ -36,9 +36,9 @@ from .prediction import ResonancePredictor
 from .settings import BY_NAME, MonitorSettings
 from .sources import SpeedSource
 
-__all__ = ['TICK_S', 'REVERSAL_S', 'went_back', 'RECENT_S', 'BACKLOG_EVALUATE_S', 'StateChange', 'ZoneEvent', 'PipelineStep',
-           'MonitorPipeline', 'MonitorBuild', 'SessionSink', 'InlineBuilds', 'BackgroundBuilds',
-           'MonitorSession']
+__all__ = ['TICK_S', 'REVERSAL_S', 'went_back', 'RECENT_S', 'BACKLOG_EVALUATE_S', 'StateChange',
+           'ZoneEvent', 'PipelineStep', 'MonitorPipeline', 'MonitorBuild', 'SessionSink',
+           'InlineBuilds', 'BackgroundBuilds', 'MonitorSession']
 
 #: the live node's timer period: a STALE check while no sample arrives [s]
 TICK_S = 0.25
@@ -497,7 +497,8 @@ class MonitorSession:
     # ---- input
     def count(self, what: str, n: int = 1, t_s: float | None = None):
         """Count an input problem seen outside the session (undecodable, dropped_overload,
-        lost_in_transport); ``t_s`` dates it (a WARN for 10 s after the last one)."""
+        lost_in_transport, wrong type ...); ``t_s`` dates it (default: the newest sample or
+        tick time), a WARN for :data:`RECENT_S` after the last one."""
         with self._lock:
             self.counts[what] = self.counts.get(what, 0) + n
             t_s = self._newest_s if t_s is None else t_s
@@ -727,11 +728,11 @@ class MonitorSession:
         source agreement and silence, foreign publishers, losses, overload, the load and the
         model builds. Every problem is in the message (the worst first) and in the values:
         none hides another. ``now_ns`` dates the recent ones (WARN for :data:`RECENT_S`)."""
-        now_s = now_ns * 1e-9
-        values = self._input_values(now_s)
+        now_s, unused = now_ns * 1e-9, self.not_used()
+        values = self._input_values(now_s, unused)
         problems = [self._agreement(values)]
         problems += [(Level.WARN, t) for t in self._silent_sources(now_s, values)]
-        problems += self._input_problems(now_s, values)
+        problems += self._input_problems(now_s, values, unused)
         problems = [(int(lv), t) for lv, t in problems if t]
         shown = [p for p in problems if p[0] > 0] or problems
         if not shown:
@@ -739,13 +740,13 @@ class MonitorSession:
         shown.sort(key=lambda p: -p[0])                     # stable: the order above in a tie
         return shown[0][0], '; '.join(t for _, t in shown), values
 
-    def _input_values(self, now_s: float) -> dict:
+    def _input_values(self, now_s: float, unused: dict) -> dict:
         pred = self.pipe.predictor
         with self._lock:
             values = {_key(k): n for k, n in self.counts.items()}
         values['rejected'] = pred.rejected
         values.update({f'rejected_{_key(k)}': v for k, v in pred.rejections.items()})
-        values['not_used'] = sum(self.not_used().values())
+        values['not_used'] = sum(unused.values())
         values['reanchors_after_gap'] = self.pipe.reanchors
         values['time_reversals'] = len(self.time_reversals)
         if self.time_reversals:
@@ -771,7 +772,8 @@ class MonitorSession:
             t = self._count_t.get(what)
         return t is not None and now_s - t < RECENT_S
 
-    def _input_problems(self, now_s: float, values: dict) -> list[tuple[int, str]]:
+    def _input_problems(self, now_s: float, values: dict, unused: dict
+                        ) -> list[tuple[int, str]]:
         """Time reversals, samples not used, foreign publishers, losses in transport and
         overload: (level, text) each; WARN while recent (:data:`RECENT_S`), else OK with the
         count (a foreign publisher and overload while they last)."""
@@ -790,12 +792,13 @@ class MonitorSession:
         if self.counts['dropped_overload']:
             out.append((Level.WARN, f'overloaded: {self.counts["dropped_overload"]} samples '
                         'not processed (logged only)'))
-        out.append(self._not_used_problem(now_s, values))
+        out.append(self._not_used_problem(now_s, values, unused))
         return out
 
-    def _not_used_problem(self, now_s: float, values: dict) -> tuple[int, str]:
-        """The samples not used, by reason: WARN while the last one is recent."""
-        reasons = {k: n for k, n in self.not_used().items() if k != 'dropped_overload'}
+    def _not_used_problem(self, now_s: float, values: dict, unused: dict) -> tuple[int, str]:
+        """The messages not used (:meth:`not_used`, overload aside: its own problem), by
+        reason: WARN while the last one is recent."""
+        reasons = {k: n for k, n in unused.items() if k != 'dropped_overload'}
         if not reasons:
             return Level.OK, ''
         text = (f'{sum(reasons.values())} input messages not used ('

@@ -6,9 +6,9 @@ them. Messages are processed in log-time order, segment by segment (:func:`_in_s
 fast as possible, with the live node's evaluation rules (every sample, plus a STALE check when
 the input pauses), so the same bag gives the same warnings as the live node. Where the log time
 goes backwards (a recorder's clock stepped back, a looping ``/clock``) the session starts a new
-segment, as the live node does. Each message is decoded by its own channel's type: a speed topic that also
-carries another type never has those messages read as speeds (each is counted as ``wrong type
-<type>``). Outputs go to an MCAP bag and an .rrd like the node's.
+segment, as the live node does. Each message is decoded by its own channel's type: a speed
+topic that also carries another type never has those messages read as speeds (each is counted
+as ``wrong type <type>``). Outputs go to an MCAP bag and an .rrd like the node's.
 """
 from __future__ import annotations
 
@@ -290,7 +290,7 @@ def _run(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
 
 def _loop(session: MonitorSession, out: _ReplayOutputs, msgs, src: SpeedSource,
           torque_topic, res: ReplayResult, progress: bool):
-    """Every message in recorded order, with the live node's timer."""
+    """Every message in the order :func:`_in_segments` gave, with the live node's timer."""
     speed_as = _Decoders(src)
     speed = [m for m in msgs if m.topic == src.topic]
     res.start_ns = min((m.log_time_ns for m in speed), default=0)
