@@ -635,9 +635,10 @@ class GearModalMonitor(LifecycleNode):
 
     def _check_model_dir(self, path: str):
         """A run-time ``model_file`` must lie in one of ``model_dirs`` (when they are set)."""
-        allowed = [Path(d).resolve() for d in self.settings.session.model_dirs if d]
-        if not allowed:
+        dirs = allowed_model_dirs(self.settings)
+        if dirs is None:
             return
+        allowed = [Path(d).resolve() for d in dirs]
         target = resolve_model_path(path).resolve()
         if not any(target.is_relative_to(d) for d in allowed):
             raise SettingsError(f'model_file {path!r} is outside model_dirs '
