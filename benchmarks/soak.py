@@ -2,7 +2,7 @@
 
 Reports the node's RSS at start and end, the sample-to-diagnostics latency per minute (no
 growth means no backlog), and reads every rotated MCAP file back (mcap reader and rosbags).
-Figures go into the README. ``SOAK_DUMP=lat.npy`` saves (time since start [s], latency [ms]) of
+Figures go into benchmarks/RESULTS.md. ``SOAK_DUMP=lat.npy`` saves (time since start [s], latency [ms]) of
 every /diagnostics message.
 """
 from __future__ import annotations

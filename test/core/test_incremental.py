@@ -64,7 +64,7 @@ def test_planetary_stage_matches_dense():
     planets in phase, a degenerate planet-mode pair): the rank-one-per-mesh update gives the
     dense answers. (With sequential phasing the degenerate pair splits into families whose
     selection is ambiguous against the time-invariant references: the two paths then pick
-    different Hill members at some Omega - open, see the README.)"""
+    different Hill members at some Omega - open, see docs/method.md.)"""
     import yaml
 
     from conftest import CONFIG
