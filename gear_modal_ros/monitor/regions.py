@@ -18,6 +18,7 @@ zones (NF) and, when unstable, as instability zones, not as a region with a marg
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
 import numpy as np
@@ -319,6 +320,9 @@ def _onset_scale(sw: ZoneSweep, j: int, w: float, k: int) -> float:
                 w, j, guess, k)
             return max(a.real, b.real)
         floor = float(sw.hill_floor(w))
+    # one value per damping scale: the check below and the root search judge the same
+    # numbers (eigenvalues at the noise floor can differ in the last bits between calls)
+    growth = functools.lru_cache(maxsize=None)(growth)
     hi = 1.0 if growth(1.0) <= floor else MAX_DAMPING_SCALE
     return onset_damping_scale(growth, floor, hi)
 
