@@ -111,11 +111,12 @@ def test_clock_loops_lifecycle_and_parameters_never_cost_a_zone_entry(tmp_path):
             assert live.proc.poll() is None and time.monotonic() - t0 < 180
             time.sleep(0.1)
         _clients(live)
-        answers, windows = [], []
+        answers, windows, asked = [], [], []      # asked: what each answer answers
         for k in range(PASSES):
             if k:
                 clock.loop()                              # /clock jumps back ~RAMP_S + 1 s
             if k == 2:                                    # inactive for a while, and back
+                asked += ['deactivate', 'set while inactive', 'activate']
                 answers += _answered([_change(live, 'deactivate')])
                 answers += live.set_params(horizon_s=4.0)  # set while inactive
                 time.sleep(1.5)
@@ -127,14 +128,17 @@ def test_clock_loops_lifecycle_and_parameters_never_cost_a_zone_entry(tmp_path):
                 if not futs and t > 2.0:
                     futs = _burst(live)
                     answers += live.set_params(horizon_s=5.0 + k)   # set while active
+                    asked.append(f'pass {k}: set while active')
                 time.sleep(0.02)
             windows.append((w0, time.monotonic()))
             answers += _answered(futs)
+            asked += [f'pass {k}: burst request {i}' for i in range(len(futs))]
             assert live.proc.poll() is None, f'the node exited in pass {k}'
         time.sleep(1.0)
         for k, (a, b) in enumerate(windows):
             assert _entries(live, a, b + 1.0) == set(ZONES), f'pass {k}: {_entries(live, a, b)}'
-        assert all(a is not None for a in answers), f'{answers.count(None)} not answered'
+        missing = [asked[i] for i, a in enumerate(answers) if a is None]
+        assert not missing, f'{len(missing)} not answered: {missing}'
         times = [t for t, _ in live.stamped if windows[0][0] <= t <= windows[-1][1]]
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert max(gaps) <= 2 * PERIOD_S, f'/diagnostics gap {max(gaps):.2f} s'
